@@ -1,0 +1,37 @@
+# The two commands of the README: `make run` (the main job) and `make test` (the suite).
+# Both set everything up from the project's own files: a venv at .venv, pinned packages,
+# this package installed non-editable (so it is in the ament index).
+
+PYTHON ?= python3.11
+VENV := .venv
+PY := $(VENV)/bin/python
+PIP := $(PY) -m pip install --quiet --disable-pip-version-check
+REQS := requirements/build.txt requirements/base.txt requirements/test.txt
+STAMP := $(VENV)/.requirements.stamp
+OUTPUT := output
+
+.PHONY: setup test lint run clean
+
+setup: $(STAMP)
+	$(PIP) --no-deps --no-build-isolation --force-reinstall .
+
+$(STAMP): $(REQS)
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PIP) -r requirements/build.txt
+	$(PIP) -r requirements/base.txt -r requirements/test.txt
+	touch $@
+
+lint: setup
+	$(PY) -m ruff check .
+
+test: setup
+	$(PY) -m pytest
+
+run: setup
+	mkdir -p $(OUTPUT)
+	$(VENV)/bin/randvib validate
+	$(VENV)/bin/randvib evaluate --node 8 --direction x --fc 144.4 --mu 0.001
+	$(VENV)/bin/randvib sweep --node 8 --direction x --fc 20:500:60 --mu 0.001,0.01,0.1
+
+clean:
+	rm -rf $(VENV) build *.egg-info $(OUTPUT)

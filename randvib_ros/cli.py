@@ -1,0 +1,274 @@
+"""The `randvib` command: analysis without ROS; ROS and log tools import rclpy only when run."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import warnings
+
+import numpy as np
+
+from randvib_ros import __version__
+from randvib_ros.core.analysis import DEFAULT_DURATION_S, evaluate_component
+from randvib_ros.core.coupled import METHODS
+from randvib_ros.core.damping import DEFAULT_DAMPING_RATIO, Damping
+from randvib_ros.core.errors import InputError, RandvibError
+from randvib_ros.core.modal import parse_mode_spec
+from randvib_ros.core.sweep import sweep_component
+from randvib_ros.core.units import DIRECTIONS, accel_to_g
+from randvib_ros.io.models import DEFAULT_MODEL, load_model
+from randvib_ros.io.psd_files import DEFAULT_PSD, resolve_psd
+from randvib_ros.io.report import load_to_dict, modes_to_dict, sweep_to_dict
+
+EXIT_BAD_INPUT = 2
+EXIT_CHECK_FAILED = 1
+
+
+class _Parser(argparse.ArgumentParser):
+    """Argument errors as one line on stderr, exit status 2."""
+
+    def error(self, message):
+        self.exit(EXIT_BAD_INPUT, f'{self.prog}: error: {message}\n')
+
+
+def parse_float_list(text: str, field: str, log_range: bool = True) -> np.ndarray:
+    """A comma list 'a,b,c' or, with `log_range`, 'START:STOP:N' log-spaced."""
+    try:
+        if log_range and text.count(':') == 2:
+            start, stop, count = text.split(':')
+            if int(count) < 1:
+                raise ValueError
+            return np.geomspace(float(start), float(stop), int(count))
+        return np.array([float(v) for v in text.split(',')])
+    except ValueError:
+        shape = "'a,b,c' or 'START:STOP:N'" if log_range else "'a,b,c'"
+        raise InputError(f'{field} must be numbers {shape}, got {text!r}') from None
+
+
+def parse_damping(text: str) -> Damping:
+    """'0.05' (one ratio) or a table 'F:Z,F:Z' of frequency [Hz] and ratio [-]."""
+    if ':' not in text:
+        try:
+            return Damping.constant(float(text))
+        except ValueError:
+            raise InputError(f'damping must be a ratio or a table F:Z,F:Z, got {text!r}') from None
+    try:
+        pairs = [tuple(float(v) for v in item.split(':')) for item in text.split(',')]
+        freq, ratio = zip(*pairs)
+    except ValueError:
+        raise InputError(f'damping must be a ratio or a table F:Z,F:Z, got {text!r}') from None
+    return Damping(np.array(freq), np.array(ratio))
+
+
+def _add_model_options(parser):
+    parser.add_argument('--model', default=DEFAULT_MODEL,
+                        help=f'model source (default {DEFAULT_MODEL})')
+    parser.add_argument('--json', action='store_true', help='print one JSON object')
+
+
+def _add_analysis_options(parser, many: bool):
+    parser.add_argument('--node', type=int, required=True, help='node carrying the component')
+    parser.add_argument('--direction', default='x', choices=DIRECTIONS,
+                        help='component direction (default x)')
+    parser.add_argument('--excitation', default='',
+                        help="base input: x, y, z, 'xyz' (uncorrelated) or 'ax,ay,az' "
+                             '(default: --direction)')
+    fc_help = ("hard-mounted frequencies [Hz]: 'a,b,c' or 'START:STOP:N' log-spaced"
+               if many else 'hard-mounted frequency f_c [Hz]')
+    parser.add_argument('--fc', required=True, help=fc_help)
+    mass = parser.add_mutually_exclusive_group(required=True)
+    mass.add_argument('--mass', help='component mass [kg]' + (', comma list' if many else ''))
+    mass.add_argument('--mu', help='mass ratio to the structure [-]'
+                      + (', comma list' if many else ''))
+    parser.add_argument('--psd', default=DEFAULT_PSD,
+                        help="preset (paper, gevs-qual, gevs-acceptance), CSV file, or "
+                             "breakpoints 'F:S,F:S' (default paper: 0.02 g^2/Hz, 1-500 Hz)")
+    parser.add_argument('--psd-unit', default='g2', choices=('g2', 'si'),
+                        help='levels of PSD files and breakpoints: g^2/Hz or (m/s^2)^2/Hz')
+    parser.add_argument('--damping', default=str(DEFAULT_DAMPING_RATIO),
+                        help="damping ratio [-] or table 'F:Z,F:Z' (default 0.05)")
+    parser.add_argument('--modes', default='all',
+                        help="'all' (default), 'auto' (1 %% effective-mass rule) or '1-5,7'")
+    parser.add_argument('--method', default='modal', choices=METHODS,
+                        help="'modal' (default) or 'paper' (Eq. 19 as printed)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command's argument parser."""
+    parser = _Parser(prog='randvib', description='Random-vibration loads on flight equipment '
+                     'by the coupled modal method.')
+    parser.add_argument('--version', action='version', version=f'randvib {__version__}')
+    sub = parser.add_subparsers(dest='command', required=True, parser_class=_Parser)
+
+    modes = sub.add_parser('modes', help="fixed-base modes and effective masses (Table 1)")
+    _add_model_options(modes)
+    modes.set_defaults(func=run_modes)
+
+    evaluate = sub.add_parser('evaluate', help='one component: sigma, PSDs, Miles')
+    _add_model_options(evaluate)
+    _add_analysis_options(evaluate, many=False)
+    evaluate.add_argument('--duration', type=float, default=DEFAULT_DURATION_S,
+                          help='duration for the expected peak [s] (default 120)')
+    evaluate.set_defaults(func=run_evaluate)
+
+    sweep = sub.add_parser('sweep', help='sigma over a grid of f_c x mu, and its envelope')
+    _add_model_options(sweep)
+    _add_analysis_options(sweep, many=True)
+    sweep.set_defaults(func=run_sweep)
+
+    validate = sub.add_parser('validate', help="check the built-in truss against the paper")
+    validate.add_argument('--json', action='store_true', help='print one JSON object')
+    validate.set_defaults(func=run_validate)
+    return parser
+
+
+def _request(args) -> dict:
+    modes = parse_mode_spec(args.modes)
+    return dict(node_id=args.node, direction=args.direction, excitation=args.excitation,
+                damping=parse_damping(args.damping), modes=modes, method=args.method)
+
+
+def run_modes(args) -> int:
+    """Print the model's modes and effective masses."""
+    model = load_model(args.model)
+    data = modes_to_dict(model)
+    if args.json:
+        print(json.dumps(data))
+        return 0
+    axes = [DIRECTIONS[a] for a in model.axes]
+    print(f'{data["name"]} ({model.source}): {model.mode_count} modes, '
+          f'total mass {model.total_mass:.2f} kg')
+    print('mode  frequency [Hz]  ' + '  '.join(f'Meff {a} [%]' for a in axes))
+    for row in data['modes']:
+        pct = '  '.join(f'{row["effective_mass_percent"][a]:10.2f}' for a in axes)
+        print(f'{row["mode"]:4d}  {row["frequency_hz"]:14.2f}  {pct}')
+    modal = '  '.join(f'{a} {data["modal_mass_kg"][a]:.2f} kg' for a in axes)
+    print(f'sum of effective masses: {modal}')
+    return 0
+
+
+def run_evaluate(args) -> int:
+    """Evaluate one component and print the result."""
+    model = load_model(args.model)
+    psd = resolve_psd(args.psd, args.psd_unit)
+    fc = parse_float_list(args.fc, 'fc', log_range=False)
+    if fc.size != 1:
+        raise InputError(f'fc must be one frequency for evaluate, got {args.fc!r}')
+    masses = {'component_mass': _one(args.mass, 'mass')} if args.mass else {
+        'mass_ratio': _one(args.mu, 'mu')}
+    load = evaluate_component(model, psd, hard_mounted_frequency_hz=float(fc[0]),
+                              duration_s=args.duration, **masses, **_request(args))
+    data = load_to_dict(load)
+    if args.json:
+        print(json.dumps(data))
+        return 0
+    print(f'component at node {data["node_id"]} {data["direction"]}, '
+          f'm_c = {data["component_mass_kg"]:.4g} kg (mu = {data["mass_ratio"]:.4g}), '
+          f'f_c = {data["hard_mounted_frequency_hz"]:g} Hz, method {data["method"]}, '
+          f'psd {psd.name}')
+    print(f'modes used: {_ranges(data["modes_used"])}')
+    print(f'sigma        {data["sigma_g"]:9.3f} g   3-sigma {data["peak_3sigma_g"]:.2f} g, '
+          f'expected peak in {args.duration:g} s {data["expected_peak_g"]:.2f} g')
+    print(f'Miles        {data["miles_sigma_g"]:9.3f} g   ({data["miles_ratio"]:.3f} x sigma)')
+    print(f'interface    {data["interface_sigma_g"]:9.3f} g   (bare structure '
+          f'{data["bare_sigma_g"]:.3f} g)')
+    coupled = ', '.join(f'{f:.1f}' for f in data['coupled_frequencies_hz'][:8])
+    more = ', ...' if len(data['coupled_frequencies_hz']) > 8 else ''
+    print(f'coupled frequencies [Hz]: {coupled}{more}')
+    return 0
+
+
+def run_sweep(args) -> int:
+    """Sweep f_c x mu and print sigma and the envelope."""
+    model = load_model(args.model)
+    psd = resolve_psd(args.psd, args.psd_unit)
+    fc = parse_float_list(args.fc, 'fc')
+    masses = ({'component_mass': parse_float_list(args.mass, 'mass', log_range=False)}
+              if args.mass else {'mu': parse_float_list(args.mu, 'mu', log_range=False)})
+    grid = sweep_component(model, psd, fc_hz=fc, **masses, **_request(args))
+    data = sweep_to_dict(grid)
+    if args.json:
+        print(json.dumps(data))
+        return 0
+    print(f'node {args.node} {args.direction}, {len(fc)} f_c x {len(grid.mu)} mu, '
+          f'modes {_ranges(grid.modes_used)}')
+    print('mu          mass [kg]   envelope [g]  at f_c [Hz]')
+    for mu, mass, env, at in zip(data['mu'], data['component_mass_kg'],
+                                 data['envelope_sigma_g'], data['envelope_fc_hz']):
+        print(f'{mu:<10.4g}  {mass:9.4g}   {env:12.3f}  {at:11.2f}')
+    return 0
+
+
+def run_validate(args) -> int:
+    """Compare the built-in truss with the paper and the direct FRF; exit 1 on a failure."""
+    from randvib_ros import validation
+    from randvib_ros.core.psd import preset_psd
+
+    model = load_model(DEFAULT_MODEL)
+    psd = preset_psd('paper')
+    table_1 = validation.table_1_rows(model)
+    tables = validation.table_3_4_rows(model, psd)
+    direct = validation.direct_frf_rows(DEFAULT_MODEL, psd)
+    ok = all(r['ok'] for r in table_1 + tables + direct)
+    if args.json:
+        print(json.dumps({'ok': ok, 'table_1': table_1, 'tables_3_4': tables,
+                          'direct_frf': direct}))
+        return 0 if ok else EXIT_CHECK_FAILED
+    print('Table 1: mode, frequency [Hz] paper/computed, Meff x, y [%] paper/computed')
+    for r in table_1:
+        (fp, xp, yp), (fc, xc, yc) = r['paper'], r['computed']
+        print(f'  {r["mode"]}  {fp:6.1f} {fc:7.2f}   {xp:5.2f} {xc:5.2f}   {yp:5.2f} {yc:5.2f}'
+              f'  {"ok" if r["ok"] else "FAIL"}')
+    print("Tables 3-4 [g]: case f_c mu | present, 'paper' method (paper's modes) | "
+          "NASTRAN, 'modal' method (all modes)")
+    for r in tables:
+        note = 'misprint' if r['misprint'] else ('ok' if r['ok'] else 'FAIL')
+        print(f'  {r["case"]} {r["fc_hz"]:6.1f} {r["mu"]:<6g} | {r["present_g"]:6.2f} '
+              f'{r["paper_method_g"]:6.2f} ({100 * (r["paper_method_g"] / r["present_g"] - 1):+5.2f} %)'
+              f' | {r["nastran_g"]:6.2f} {r["modal_method_g"]:6.2f} '
+              f'({100 * (r["modal_method_g"] / r["nastran_g"] - 1):+5.2f} %)  {note}')
+    print('Direct FRF of the complete model [g]: case f_c mu | direct, modal, paper')
+    for r in direct:
+        print(f'  {r["case"]} {r["fc_hz"]:6.1f} {r["mu"]:<6g} | {r["direct_g"]:8.4f} '
+              f'{r["modal_g"]:8.4f} {r["paper_g"]:8.4f}  {"ok" if r["ok"] else "FAIL"}')
+    print('all checks pass' if ok else 'SOME CHECKS FAIL')
+    return 0 if ok else EXIT_CHECK_FAILED
+
+
+def _one(text: str, field: str) -> float:
+    values = parse_float_list(text, field, log_range=False)
+    if values.size != 1:
+        raise InputError(f'{field} must be one number for evaluate, got {text!r}')
+    return float(values[0])
+
+
+def _ranges(numbers: list[int]) -> str:
+    """'1-5, 7-9' for [1, 2, 3, 4, 5, 7, 8, 9]."""
+    parts, start = [], None
+    for i, n in enumerate(numbers):
+        if start is None:
+            start = n
+        if i + 1 == len(numbers) or numbers[i + 1] != n + 1:
+            parts.append(f'{start}' if start == n else f'{start}-{n}')
+            start = None
+    return ', '.join(parts)
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    print(f'randvib: warning: {message}', file=sys.stderr)
+
+
+def main(argv=None) -> int:
+    """Entry point of the `randvib` command."""
+    args = build_parser().parse_args(argv)
+    warnings.showwarning = _show_warning
+    try:
+        return args.func(args)
+    except RandvibError as exc:
+        print(f'randvib: error: {exc}', file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,23 @@
+"""Exceptions raised by the analysis core.
+
+Every message names the field, the rule and the value, on one line, so that the command line,
+the ROS node and a log reader can show it as it is.
+"""
+
+
+class RandvibError(Exception):
+    """Base class of every error the package raises on purpose."""
+
+
+class InputError(RandvibError, ValueError):
+    """A request, option or PSD breaks a documented rule."""
+
+
+class ModelError(RandvibError, ValueError):
+    """A structural model is inconsistent or cannot be used."""
+
+
+def require(condition: bool, field: str, rule: str, value: object) -> None:
+    """Raise `InputError` reading ``'<field> must <rule>, got <value>'`` unless `condition`."""
+    if not condition:
+        raise InputError(f'{field} must {rule}, got {value!r}')

@@ -1,0 +1,143 @@
+"""Acceleration PSD specifications: breakpoint tables interpolated log-log."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from randvib_ros.core.errors import InputError
+from randvib_ros.core.units import STANDARD_GRAVITY, g2_to_accel_psd
+
+OCTAVE_DB = 10 * np.log10(2.0)
+"""Decibels per octave of a unit power-law exponent (S ~ f^1 rises 3.01 dB/oct)."""
+
+
+@dataclass(frozen=True)
+class PsdSpec:
+    """A one-sided acceleration PSD given by breakpoints, straight lines on log-log axes.
+
+    Between breakpoints the level is a power law S(f) = S_k (f / f_k)^n_k (a constant
+    dB/octave segment); outside the band it is zero.
+
+    Attributes
+    ----------
+    freq_hz : (n,) float
+        Breakpoint frequencies [Hz], strictly increasing, positive.
+    level : (n,) float
+        Levels at the breakpoints [(m/s^2)^2/Hz], positive.
+    name : str
+        Label for reports.
+    """
+
+    freq_hz: np.ndarray
+    level: np.ndarray
+    name: str = 'psd'
+
+    def __post_init__(self):
+        freq = np.asarray(self.freq_hz, dtype=float)
+        level = np.asarray(self.level, dtype=float)
+        if freq.ndim != 1 or freq.shape != level.shape or len(freq) < 2:
+            raise InputError('psd must have at least two breakpoints with one level each, got '
+                             f'{freq.size} frequencies and {level.size} levels')
+        bad = ~np.isfinite(freq) | (freq <= 0)
+        if bad.any():
+            raise InputError(f'psd frequency must be finite and positive [Hz], got {freq[bad][0]!r}')
+        if np.any(np.diff(freq) <= 0):
+            k = int(np.flatnonzero(np.diff(freq) <= 0)[0])
+            raise InputError('psd frequencies must increase strictly, got '
+                             f'{freq[k]!r} then {freq[k + 1]!r} Hz')
+        bad = ~np.isfinite(level) | (level <= 0)
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            raise InputError('psd level must be finite and positive on a log-log segment, got '
+                             f'{level[k] / STANDARD_GRAVITY**2!r} g^2/Hz at {freq[k]!r} Hz')
+        object.__setattr__(self, 'freq_hz', freq)
+        object.__setattr__(self, 'level', level)
+
+    @property
+    def band_hz(self) -> tuple[float, float]:
+        """Lowest and highest frequency [Hz]."""
+        return float(self.freq_hz[0]), float(self.freq_hz[-1])
+
+    @property
+    def exponents(self) -> np.ndarray:
+        """Power-law exponent n_k of each segment [-] (0 = flat)."""
+        return np.diff(np.log(self.level)) / np.diff(np.log(self.freq_hz))
+
+    @property
+    def slopes_db_per_octave(self) -> np.ndarray:
+        """Slope of each segment [dB/octave]."""
+        return self.exponents * OCTAVE_DB
+
+    def __call__(self, freq_hz) -> np.ndarray:
+        """Level at `freq_hz` [Hz], [(m/s^2)^2/Hz]; zero outside the band."""
+        freq = np.asarray(freq_hz, dtype=float)
+        inside = (freq >= self.freq_hz[0]) & (freq <= self.freq_hz[-1])
+        log_level = np.interp(np.log(np.where(inside, freq, self.freq_hz[0])),
+                              np.log(self.freq_hz), np.log(self.level))
+        return np.where(inside, np.exp(log_level), 0.0)
+
+    def mean_square(self) -> float:
+        """Exact integral of the spectrum over its band [(m/s^2)^2]."""
+        f0, f1 = self.freq_hz[:-1], self.freq_hz[1:]
+        s0 = self.level[:-1]
+        n = self.exponents
+        ratio = f1 / f0
+        power = n + 1
+        near_minus_one = np.abs(power) < 1e-12
+        safe = np.where(near_minus_one, 1.0, power)
+        area = np.where(near_minus_one, s0 * f0 * np.log(ratio),
+                        s0 * f0 * np.expm1(safe * np.log(ratio)) / safe)
+        return float(area.sum())
+
+    def rms(self) -> float:
+        """Exact RMS of the spectrum [m/s^2]."""
+        return float(np.sqrt(self.mean_square()))
+
+
+def psd_from_g2(freq_hz, level_g2, name: str = 'psd') -> PsdSpec:
+    """Build a `PsdSpec` from levels in [g^2/Hz]."""
+    return PsdSpec(np.asarray(freq_hz, float), g2_to_accel_psd(np.asarray(level_g2, float)), name)
+
+
+# GEVS (GSFC-STD-7000) component random vibration, 20-2000 Hz, levels in [g^2/Hz].
+_PRESETS_G2 = {
+    'paper': ([1.0, 500.0], [0.02, 0.02],
+              'paper Sec. III: 0.02 g^2/Hz over 1-500 Hz'),
+    'gevs-qual': ([20.0, 50.0, 800.0, 2000.0], [0.026, 0.16, 0.16, 0.026],
+                  'GEVS component qualification, 14.1 grms'),
+    'gevs-acceptance': ([20.0, 50.0, 800.0, 2000.0], [0.013, 0.08, 0.08, 0.013],
+                        'GEVS component acceptance, 10.0 grms'),
+}
+PRESET_NAMES = tuple(_PRESETS_G2)
+
+
+def preset_psd(name: str) -> PsdSpec:
+    """Return a named spectrum: 'paper', 'gevs-qual' or 'gevs-acceptance'."""
+    try:
+        freq, level, label = _PRESETS_G2[name]
+    except KeyError:
+        raise InputError(f'psd preset must be one of {", ".join(PRESET_NAMES)}, '
+                         f'got {name!r}') from None
+    return psd_from_g2(freq, level, label)
+
+
+def parse_breakpoints(text: str, unit: str = 'g2') -> PsdSpec:
+    """Read inline breakpoints 'F:S,F:S,...' ([Hz] and [g^2/Hz] or [(m/s^2)^2/Hz])."""
+    try:
+        pairs = [item.split(':') for item in text.split(',')]
+        freq, level = zip(*[(float(f), float(s)) for f, s in pairs])
+    except ValueError:
+        raise InputError("psd breakpoints must read 'F:S,F:S,...' (Hz:level), "
+                         f'got {text!r}') from None
+    return make_psd(freq, level, unit, name=text)
+
+
+def make_psd(freq_hz, level, unit: str, name: str) -> PsdSpec:
+    """Build a `PsdSpec` from levels in `unit`: 'g2' [g^2/Hz] or 'si' [(m/s^2)^2/Hz]."""
+    if unit == 'g2':
+        return psd_from_g2(freq_hz, level, name)
+    if unit == 'si':
+        return PsdSpec(np.asarray(freq_hz, float), np.asarray(level, float), name)
+    raise InputError(f"psd unit must be 'g2' or 'si', got {unit!r}")

@@ -1,0 +1,118 @@
+"""Direct frequency response of the complete FE model: the NASTRAN-equivalent reference.
+
+The structure's full stiffness and mass matrices are extended by the component (a grid
+with mass m_c joined to the mounting DOF by a spring k_c = m_c (2 pi f_c)^2, absolute
+coordinates, as a CELAS/CONM2 pair would be), the base moves rigidly, and the complex
+dynamic stiffness is solved at every frequency. Damping is modal damping of the complete
+fixed-base model, C = M Psi diag(2 zeta_j omega_j) Psi^T M, the model NASTRAN's column in the
+paper matches. This checks the coupled method by another path; it is not the product's path
+(it costs a linear solve of the whole model per frequency).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from randvib_ros.core.damping import Damping
+from randvib_ros.core.psd import PsdSpec
+from randvib_ros.core.spectral import integrate_adaptive
+from randvib_ros.core.truss import FeModel
+
+
+@dataclass(frozen=True)
+class DirectResponse:
+    """Direct FRF of structure + component for one component placement.
+
+    Attributes
+    ----------
+    frequencies_hz : (n,) float
+        Natural frequencies of the complete fixed-base model [Hz].
+    """
+
+    stiffness: np.ndarray
+    mass: np.ndarray
+    damping: np.ndarray
+    load: np.ndarray
+    rigid: np.ndarray
+    mount: int
+    component: int
+    frequencies_hz: np.ndarray
+
+    def accelerations(self, freq_hz) -> tuple[np.ndarray, np.ndarray]:
+        """Absolute accelerations (component, mount) per unit base acceleration, (n_f,) complex."""
+        f = np.atleast_1d(np.asarray(freq_hz, float))
+        omega = 2 * np.pi * f
+        dynamic = (self.stiffness[None] - omega[:, None, None] ** 2 * self.mass[None]
+                   + 1j * omega[:, None, None] * self.damping[None])
+        # Relative displacement x solves Z x = -M_eff a; absolute acceleration = rigid - w^2 x.
+        x = np.linalg.solve(dynamic, np.broadcast_to(-self.load, (len(f), len(self.load)))[..., None])
+        accel = self.rigid[None, :] - omega[:, None] ** 2 * x[..., 0]
+        return accel[:, self.component], accel[:, self.mount]
+
+    def mean_squares(self, psd: PsdSpec, rtol: float = 1e-9) -> tuple[float, float]:
+        """Mean squares (component, mount) over the PSD band [(m/s^2)^2], adaptive quadrature."""
+        f_lo, f_hi = psd.band_hz
+        widths = np.array([-8.0, -2.0, -0.5, 0.0, 0.5, 2.0, 8.0]) * 0.05
+        marks = (self.frequencies_hz[:, None] * (1 + widths)).ravel()
+        edges = np.unique(np.r_[psd.freq_hz, marks[(marks > f_lo) & (marks < f_hi)]])
+        results = []
+        for which in (0, 1):
+            def integrand(f, which=which):
+                return np.abs(self.accelerations(f)[which]) ** 2 * psd(f)
+            results.append(integrate_adaptive(integrand, edges, rtol=rtol))
+        return results[0], results[1]
+
+
+def direct_response(fe: FeModel, mount_dof: int, component_mass: float,
+                    component_freq_hz: float, excitation: np.ndarray,
+                    damping: Damping) -> DirectResponse:
+    """Assemble the complete model for a component on FE DOF `mount_dof`.
+
+    Parameters
+    ----------
+    fe : FeModel
+        The structure's matrices (all DOFs, grounded ones marked).
+    mount_dof : int
+        Index of the mounting DOF in `fe` (must be free).
+    component_mass : float
+        m_c [kg].
+    component_freq_hz : float
+        Hard-mounted frequency f_c [Hz].
+    excitation : (3,) float
+        Unit direction of the base acceleration.
+    damping : Damping
+        Modal damping of the complete model.
+    """
+    free = np.flatnonzero(~fe.grounded)
+    n = len(free)
+    stiffness_full = fe.stiffness.toarray()
+    mass_full = fe.mass.toarray()
+    k_c = component_mass * (2 * np.pi * component_freq_hz) ** 2
+    mount = int(np.flatnonzero(free == mount_dof)[0])
+    comp = n
+
+    stiffness = np.zeros((n + 1, n + 1))
+    stiffness[:n, :n] = stiffness_full[np.ix_(free, free)]
+    stiffness[[mount, comp], [mount, comp]] += k_c
+    stiffness[mount, comp] -= k_c
+    stiffness[comp, mount] -= k_c
+    mass = np.zeros((n + 1, n + 1))
+    mass[:n, :n] = mass_full[np.ix_(free, free)]
+    mass[comp, comp] = component_mass
+
+    # Rigid-body motion per unit base translation: every DOF moves by its axis' share.
+    axis_of = np.r_[fe.dof_axes[free], fe.dof_axes[mount_dof]]
+    rigid = np.asarray(excitation, float)[axis_of]
+    rigid_grounded = np.asarray(excitation, float)[fe.dof_axes[fe.grounded]]
+    load = mass @ rigid
+    load[:n] += mass_full[np.ix_(free, np.flatnonzero(fe.grounded))] @ rigid_grounded
+
+    eigenvalues, shapes = scipy.linalg.eigh(stiffness, mass)
+    omega = np.sqrt(eigenvalues)
+    modal_c = shapes @ np.diag(2 * damping.at(omega / (2 * np.pi)) * omega) @ shapes.T
+    return DirectResponse(stiffness=stiffness, mass=mass, damping=mass @ modal_c @ mass,
+                          load=load, rigid=rigid, mount=mount, component=comp,
+                          frequencies_hz=omega / (2 * np.pi))
