@@ -6,19 +6,23 @@ PYTHON ?= python3.11
 VENV := .venv
 PY := $(VENV)/bin/python
 PIP := $(PY) -m pip install --quiet --disable-pip-version-check
-REQS := requirements/build.txt requirements/base.txt requirements/test.txt
-STAMP := $(VENV)/.requirements.stamp
+REQS := requirements/build.txt requirements/base.txt requirements/test.txt \
+	requirements/ros.txt requirements/ros-build.txt
+# Named by the requirements' hash: any change to a pin reinstalls.
+STAMP := $(VENV)/.requirements-$(shell cat $(REQS) | sha256sum | cut -c1-16)
 OUTPUT := output
 
 .PHONY: setup test lint run clean
 
 setup: $(STAMP)
+	scripts/build_interfaces.sh $(VENV)
 	$(PIP) --no-deps --no-build-isolation --force-reinstall .
 
-$(STAMP): $(REQS)
+$(STAMP):
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PIP) -r requirements/build.txt
-	$(PIP) -r requirements/base.txt -r requirements/test.txt
+	$(PIP) -r requirements/base.txt -r requirements/test.txt -r requirements/ros-build.txt
+	rm -f $(VENV)/.requirements-*
 	touch $@
 
 lint: setup

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import sys
 import warnings
@@ -23,6 +24,10 @@ from randvib_ros.io.report import load_to_dict, modes_to_dict, sweep_to_dict
 
 EXIT_BAD_INPUT = 2
 EXIT_CHECK_FAILED = 1
+
+COMMAND_MODULES: tuple[str, ...] = ()
+"""Modules adding subcommand groups: each has `register(subparsers)` and imports ROS or
+MCAP only inside the functions it runs, so analysis commands never load them."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -120,6 +125,8 @@ def build_parser() -> argparse.ArgumentParser:
     validate = sub.add_parser('validate', help="check the built-in truss against the paper")
     validate.add_argument('--json', action='store_true', help='print one JSON object')
     validate.set_defaults(func=run_validate)
+    for module in COMMAND_MODULES:
+        importlib.import_module(module).register(sub)
     return parser
 
 
