@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
@@ -37,6 +37,12 @@ class ModalModel:
         model lacks); supports included.
     name, source : str
         Label and origin (``builtin:paper_truss``, a file path).
+    damping_ratio : (N,) float or None
+        Modal damping ratios [-] when the source states them (e.g. a modal file), else None;
+        analyses take their damping from the request.
+    provenance : dict
+        Where the model came from: source units, method, cutoff, completeness, hashes (for
+        reports; never used in computations).
     """
 
     frequencies_hz: np.ndarray
@@ -47,6 +53,8 @@ class ModalModel:
     rigid_body_mass: np.ndarray
     name: str = 'modal model'
     source: str = ''
+    damping_ratio: np.ndarray | None = None
+    provenance: dict = field(default_factory=dict, compare=False)
 
     @property
     def mode_count(self) -> int:

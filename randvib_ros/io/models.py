@@ -1,29 +1,256 @@
-"""Model sources: 'builtin:<name>' for the built-in structures."""
+"""
+Model sources: built-in structures, native modal files, FE-matrix folders and NASTRAN OP2.
+
+A source is a string (the node's `model` parameter, the command's ``--model``):
+
+- ``builtin:paper_truss``: the paper's truss, assembled and solved in the package;
+- ``PATH.npz``: a native modal file (`randvib_ros.io.modal_file`);
+- ``FOLDER`` or ``FOLDER/model.json``: FE matrices (`randvib_ros.io.fe_files`), solved for
+  their fixed-base modes up to a cutoff (default `DEFAULT_CUTOFF_HZ`, 1.5 x the upper
+  frequency of the default PSD) or a mode count, whichever comes first; the result is
+  cached as a native modal file under `cache_dir()`, keyed by the input files' paths,
+  sizes and modification times and the options, so that the next start-up only reads it;
+- ``PATH.op2``: NASTRAN SOL 103 results (`randvib_ros.io.op2`).
+
+Options follow a '?' as ``key=value`` pairs joined by '&' (or are given as keyword
+arguments): ``cutoff_hz`` (a frequency [Hz] or 'inf'), ``max_modes``, ``nodes`` (comma list
+of the nodes that may carry equipment), ``cache`` (0 to bypass the cache), and for OP2
+``units`` (a UNITSYS name such as N-MM), ``mass_unit`` and ``wtmass``, ``subcase``,
+``mass_matrix`` (a g-set mass matrix file). Every broken file raises a one-line
+`ModelError`.
+"""
 
 from __future__ import annotations
 
+import dataclasses
 import functools
+import hashlib
+import json
+import math
+import os
+import warnings
 
-from randvib_ros.core.errors import InputError
+import numpy as np
+
+from randvib_ros.core.errors import InputError, ModelError
+from randvib_ros.core.extraction import (
+    Completeness,
+    extract_modes,
+    warn_if_incomplete,
+)
 from randvib_ros.core.modal import ModalModel, solve_modes
+from randvib_ros.core.psd import preset_psd
 from randvib_ros.core.truss import FeModel, assemble_truss, paper_truss
+from randvib_ros.io import fe_files, modal_file, op2
+from randvib_ros.io.psd_files import DEFAULT_PSD
 
 DEFAULT_MODEL = 'builtin:paper_truss'
 _BUILTINS = {'paper_truss': paper_truss}
 BUILTIN_PREFIX = 'builtin:'
 
+CUTOFF_FACTOR = 1.5
+"""Default cutoff of FE extraction, as a multiple of the PSD's upper frequency [-]."""
+
+DEFAULT_CUTOFF_HZ = CUTOFF_FACTOR * float(preset_psd(DEFAULT_PSD).freq_hz.max())
+"""Default cutoff of FE extraction [Hz]: 750 Hz for the default 'paper' PSD (1-500 Hz)."""
+
+CACHE_ENV = 'RANDVIB_CACHE_DIR'
+"""Environment variable naming the cache folder of extracted FE models."""
+
+EXTRACTION_REVISION = 1
+"""Bumped when extraction changes its results, so that older cache entries are not used."""
+
+OPTION_KEYS = ('cutoff_hz', 'max_modes', 'nodes', 'cache', 'units', 'mass_unit', 'wtmass',
+               'subcase', 'mass_matrix')
+
 
 @functools.lru_cache(maxsize=8)
 def load_fe_model(source: str) -> FeModel:
-    """The FE matrices of a model source (built-in structures only)."""
-    name = _builtin_name(source)
-    return assemble_truss(_BUILTINS[name]())
+    """The FE matrices (SI) of a built-in structure or an FE-matrix folder or manifest."""
+    if source.startswith(BUILTIN_PREFIX):
+        return assemble_truss(_BUILTINS[_builtin_name(source)]())
+    path, _ = split_source(source)
+    if not fe_files.is_fe_source(path):
+        raise ModelError(f'FE model source must be builtin:NAME, an FE-matrix folder or its '
+                         f'{fe_files.MANIFEST}, got {source!r}')
+    return fe_files.read_fe_model(path)
 
 
 @functools.lru_cache(maxsize=8)
-def load_model(source: str = DEFAULT_MODEL) -> ModalModel:
-    """The fixed-base modal model of `source`, computed once per process."""
-    return solve_modes(load_fe_model(source), source=source)
+def load_model(source: str = DEFAULT_MODEL, **options) -> ModalModel:
+    """
+    The fixed-base modal model of `source` (see the module docstring), once per process.
+
+    Keyword options override those in the source string.
+    """
+    if source.startswith(BUILTIN_PREFIX):
+        return solve_modes(load_fe_model(source), source=source)
+    path, parsed = split_source(source)
+    parsed.update(_check_options(options))
+    if not os.path.exists(path):
+        raise ModelError(f'model file must exist, got no file or folder {path!r}')
+    if fe_files.is_fe_source(path):
+        return _load_fe_modes(path, source, parsed)
+    suffix = os.path.splitext(path)[1].lower()
+    if suffix == '.op2':
+        _only(parsed, ('units', 'mass_unit', 'wtmass', 'subcase', 'mass_matrix', 'nodes'), path)
+        mass = parsed.pop('mass_matrix', None)
+        if mass is not None:
+            mass = fe_files.read_matrix(mass)
+        return op2.op2_modal_model(path, source=source, mass_matrix=mass, **parsed)
+    if suffix == modal_file.SUFFIX:
+        _only(parsed, (), path)
+        return modal_file.read_modal_file(path, source=source)
+    raise ModelError('model must be builtin:paper_truss, a modal file (.npz), an FE-matrix '
+                     f'folder or {fe_files.MANIFEST}, or a NASTRAN .op2 file, got {source!r}')
+
+
+def split_source(source: str) -> tuple[str, dict]:
+    """Split 'PATH?key=value&key=value' into the path and checked options."""
+    path, _, query = source.partition('?')
+    options = {}
+    for item in filter(None, query.split('&')):
+        key, sep, value = item.partition('=')
+        if not sep:
+            raise InputError(f'model option must be key=value, got {item!r} in {source!r}')
+        options[key.strip()] = value.strip()
+    return os.path.expanduser(path.strip()), _check_options(options)
+
+
+def cache_dir() -> str:
+    """Folder of cached modal files: $RANDVIB_CACHE_DIR, else the user's cache folder."""
+    if os.environ.get(CACHE_ENV):
+        return os.environ[CACHE_ENV]
+    base = os.environ.get('XDG_CACHE_HOME') or os.path.join(os.path.expanduser('~'), '.cache')
+    return os.path.join(base, 'randvib_ros', 'models')
+
+
+def cache_path(path: str, options: dict) -> str:
+    """The cache file of an FE-matrix source with `options` (cutoff, count, nodes)."""
+    _, _, files = fe_files.read_manifest(path)
+    stats = []
+    for item in [fe_files.manifest_path(path), *files.values()]:
+        if not os.path.isfile(item):
+            raise ModelError(f'FE model file must exist, got no file {item!r}')
+        info = os.stat(item)
+        stats.append([os.path.abspath(item), info.st_size, info.st_mtime_ns])
+    key = json.dumps({'format': modal_file.VERSION, 'revision': EXTRACTION_REVISION,
+                      'files': stats, 'options': options}, sort_keys=True)
+    digest = hashlib.sha256(key.encode()).hexdigest()[:24]
+    stem = os.path.basename(os.path.dirname(os.path.abspath(fe_files.manifest_path(path))))
+    return os.path.join(cache_dir(), f'{stem or "model"}-{digest}{modal_file.SUFFIX}')
+
+
+def extract_fe_model(path: str, source: str, options: dict) -> tuple[ModalModel, dict]:
+    """Read and solve an FE-matrix model; return the model (with provenance) and its header."""
+    fe = fe_files.read_fe_model(path)
+    cutoff = options['cutoff_hz']
+    extraction = extract_modes(fe, cutoff, options.get('max_modes'),
+                               output_nodes=options.get('nodes'), source=source)
+    header, units, files = fe_files.read_manifest(path)
+    hashes = {os.path.basename(f): _sha256(f)
+              for f in [fe_files.manifest_path(path), *files.values()]}
+    provenance = {
+        'format': 'FE matrices',
+        'method': extraction.method,
+        'free_dof_count': extraction.free_dof_count,
+        'cutoff_hz': None if math.isinf(cutoff) else cutoff,
+        'max_modes': options.get('max_modes'),
+        'complete_to_cutoff': extraction.complete_to_cutoff,
+        'input_sha256': hashes,
+        'source': source,
+        'source_units': units.to_dict(),
+        'completeness': extraction.completeness.to_dict(),
+    }
+    model = dataclasses.replace(extraction.model, provenance=provenance)
+    return model, provenance
+
+
+def _load_fe_modes(path: str, source: str, options: dict) -> ModalModel:
+    _only(options, ('cutoff_hz', 'max_modes', 'nodes', 'cache'), path)
+    use_cache = options.pop('cache', True)
+    options.setdefault('cutoff_hz', DEFAULT_CUTOFF_HZ)
+    if not use_cache:
+        return extract_fe_model(path, source, options)[0]
+    cached = cache_path(path, _jsonable(options))
+    if os.path.isfile(cached):
+        try:
+            model = modal_file.read_modal_file(cached, source=source)
+        except ModelError as exc:
+            warnings.warn(f'cached modal file ignored and rebuilt: {exc}', stacklevel=3)
+        else:
+            stored = model.provenance.get('completeness')
+            if stored:
+                warn_if_incomplete(Completeness(
+                    captured=_array(stored['captured_kg']),
+                    rigid_body_mass=_array(stored['rigid_body_mass_kg']),
+                    reachable_mass=_array(stored['reachable_mass_kg']),
+                    threshold=stored['threshold']), model.mode_count, options['cutoff_hz'])
+            return model
+    model, provenance = extract_fe_model(path, source, options)
+    try:
+        modal_file.write_modal_file(model, cached, provenance={'cache_of': source})
+    except OSError as exc:
+        warnings.warn(f'modal file cache not written to {cached}: {exc.strerror}', stacklevel=3)
+    return model
+
+
+def _check_options(options: dict) -> dict:
+    """Validate and convert option values (strings from a source, or Python values)."""
+    out = {}
+    for key, value in options.items():
+        if key not in OPTION_KEYS:
+            raise InputError(f'model option must be one of {", ".join(OPTION_KEYS)}, got '
+                             f'{key!r}')
+        if value is None:
+            continue
+        try:
+            if key in ('cutoff_hz', 'wtmass'):
+                out[key] = float(value)
+                if not out[key] > 0:
+                    raise ValueError
+            elif key in ('max_modes', 'subcase'):
+                out[key] = int(value)
+                if out[key] < 1:
+                    raise ValueError
+            elif key == 'nodes':
+                items = value.split(',') if isinstance(value, str) else value
+                out[key] = tuple(int(v) for v in items)
+            elif key == 'cache':
+                out[key] = str(value).lower() not in ('0', 'false', 'no', 'off')
+            else:
+                out[key] = str(value)
+        except (TypeError, ValueError):
+            rule = {'cutoff_hz': 'a positive frequency [Hz] or inf', 'wtmass': 'a positive number',
+                    'max_modes': 'a positive integer', 'subcase': 'a positive integer',
+                    'nodes': 'a comma list of node ids'}.get(key, 'text')
+            raise InputError(f'model option {key} must be {rule}, got {value!r}') from None
+    return out
+
+
+def _only(options: dict, allowed: tuple, path: str) -> None:
+    extra = sorted(set(options) - set(allowed))
+    if extra:
+        raise InputError(f'model options for {os.path.basename(path)} must be among '
+                         f'{", ".join(allowed) or "none"}, got {", ".join(extra)}')
+
+
+def _jsonable(options: dict) -> dict:
+    return {k: (list(v) if isinstance(v, tuple) else
+                ('inf' if isinstance(v, float) and math.isinf(v) else v))
+            for k, v in sorted(options.items())}
+
+
+def _array(values):
+    return np.array([np.nan if v is None else v for v in values], dtype=float)
+
+
+def _sha256(path) -> str:
+    digest = hashlib.sha256()
+    with open(path, 'rb') as stream:
+        for block in iter(lambda: stream.read(1 << 20), b''):
+            digest.update(block)
+    return digest.hexdigest()
 
 
 def _builtin_name(source: str) -> str:

@@ -1,0 +1,444 @@
+"""
+Fixed-base modes of FE models of any size, with a completeness report.
+
+Small models (at most `DENSE_LIMIT` free DOFs) are solved by a dense generalised
+eigen-solution, which returns every mode; larger ones by ARPACK's shift-invert Lanczos
+(`scipy.sparse.linalg.eigsh` about sigma = 0, on a sparse LU factor of the free-free
+stiffness), which returns the lowest modes up to a cutoff frequency or a mode count,
+whichever comes first. Nodes may carry 2 or 3 translations (planar or spatial models)
+and, for 6-DOF nodes, 3 rotations: `FeModel.dof_axes` is 0, 1, 2 for translations along
+x, y, z and 3, 4, 5 for rotations about them (NASTRAN components 4-6). Rotations take part
+in the eigen-solution but, as in the paper, the modal model keeps rows for translations
+only: a component is coupled through one translation DOF.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+import warnings
+
+import numpy as np
+import scipy.linalg
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from randvib_ros.core.errors import ModelError
+from randvib_ros.core.modal import ModalModel
+from randvib_ros.core.truss import FeModel
+from randvib_ros.core.units import DIRECTIONS
+
+DENSE_LIMIT = 1500
+"""Largest number of free DOFs solved densely (every mode); above it, shift-invert `eigsh`."""
+
+DEFAULT_MAX_MODES = 400
+"""Mode count at which extraction stops even below the cutoff frequency [-]."""
+
+COMPLETENESS_THRESHOLD = 0.9
+"""Captured fraction of the reachable mass below which extraction warns [-]."""
+
+SYMMETRY_TOLERANCE = 1e-8
+"""Largest accepted max|A - A^T| / max|A| of the stiffness and mass matrices [-]."""
+
+_FIRST_BLOCK = 24
+"""Modes asked of the first `eigsh` call when the count is open (doubled until the cutoff)."""
+
+AXIS_NAMES = ('x', 'y', 'z', 'rx', 'ry', 'rz')
+"""Names of `FeModel.dof_axes` values 0..5."""
+
+
+class CompletenessWarning(UserWarning):
+    """The extracted modes carry too little of the structure's mass in some direction."""
+
+
+@dataclass(frozen=True)
+class Completeness:
+    """
+    How much of the structure's mass the extracted modes carry, per translation axis.
+
+    Attributes
+    ----------
+    captured : (3,) float
+        Sum of the effective masses of the extracted modes along x, y, z [kg].
+    rigid_body_mass : (3,) float
+        Mass moved by a unit base translation, supports included [kg].
+    reachable_mass : (3,) float
+        The most that all fixed-base modes together can carry [kg]: the rigid-body mass less
+        what sits on grounded DOFs. Exact for a diagonal (lumped) free-free mass matrix;
+        otherwise equal to `rigid_body_mass` (an upper bound).
+    threshold : float
+        Fraction of `reachable_mass` below which a direction is reported low [-].
+
+    """
+
+    captured: np.ndarray
+    rigid_body_mass: np.ndarray
+    reachable_mass: np.ndarray
+    threshold: float = COMPLETENESS_THRESHOLD
+
+    @property
+    def fraction(self) -> np.ndarray:
+        """Captured / reachable mass per axis [-] (NaN for an axis the model lacks)."""
+        with np.errstate(invalid='ignore', divide='ignore'):
+            return np.where(self.reachable_mass > 0, self.captured / self.reachable_mass,
+                            np.nan)
+
+    @property
+    def fraction_of_total(self) -> np.ndarray:
+        """Captured / rigid-body mass per axis [-] (NASTRAN's EFMFACS sums)."""
+        with np.errstate(invalid='ignore', divide='ignore'):
+            return np.where(self.rigid_body_mass > 0, self.captured / self.rigid_body_mass,
+                            np.nan)
+
+    @property
+    def low_axes(self) -> tuple[int, ...]:
+        """Axes whose captured fraction is below the threshold."""
+        frac = self.fraction
+        return tuple(int(a) for a in range(3)
+                     if np.isfinite(frac[a]) and frac[a] < self.threshold)
+
+    def summary(self) -> str:
+        """One line: the captured percentage per axis."""
+        parts = [f'{DIRECTIONS[a]} {100 * self.fraction[a]:.1f} %' for a in range(3)
+                 if np.isfinite(self.fraction[a])]
+        return 'effective mass captured (of the reachable mass): ' + ', '.join(parts)
+
+    def to_dict(self) -> dict:
+        """JSON-ready form (masses [kg], fractions [-])."""
+        return {
+            'captured_kg': [float(v) for v in self.captured],
+            'rigid_body_mass_kg': [float(v) for v in self.rigid_body_mass],
+            'reachable_mass_kg': [float(v) for v in self.reachable_mass],
+            'fraction': [None if not np.isfinite(v) else float(v) for v in self.fraction],
+            'threshold': float(self.threshold),
+        }
+
+
+@dataclass(frozen=True)
+class Extraction:
+    """
+    Result of a modal extraction.
+
+    Attributes
+    ----------
+    model : ModalModel
+        The modes, shapes at the translation DOFs of the free nodes.
+    completeness : Completeness
+        Effective mass captured per axis.
+    method : str
+        'dense eigh' or 'shift-invert eigsh'.
+    free_dof_count : int
+        Size of the eigenproblem [-].
+    max_frequency_hz : float
+        Cutoff asked for [Hz] (inf: none).
+    max_modes : int or None
+        Mode count asked for (None: none).
+    complete_to_cutoff : bool
+        True when every mode below the cutoff was found (False when the mode count or the
+        model's size stopped extraction first).
+
+    """
+
+    model: ModalModel
+    completeness: Completeness
+    method: str
+    free_dof_count: int
+    max_frequency_hz: float
+    max_modes: int | None
+    complete_to_cutoff: bool
+
+
+def check_fe_model(fe: FeModel) -> None:
+    """
+    Validate an FE model's matrices and DOF map; raise `ModelError` naming the first fault.
+
+    Checks: square matrices of the DOF map's size, finite entries, symmetry within
+    `SYMMETRY_TOLERANCE`, non-negative mass diagonal, axes in 0..5, no DOF twice, at least
+    one grounded and one free DOF.
+    """
+    n_dof = len(fe.dof_node_ids)
+    for field, values in (('dof_axes', fe.dof_axes), ('grounded', fe.grounded)):
+        if np.shape(values) != (n_dof,):
+            raise ModelError(f'{field} must have one entry per DOF ({n_dof}), '
+                             f'got shape {np.shape(values)}')
+    for name, matrix in (('stiffness', fe.stiffness), ('mass', fe.mass)):
+        if matrix.shape != (n_dof, n_dof):
+            raise ModelError(f'{name} matrix must be {n_dof} x {n_dof} (one row per DOF), '
+                             f'got {matrix.shape[0]} x {matrix.shape[1]}')
+        data = sp.csr_matrix(matrix).data
+        if not np.all(np.isfinite(data)):
+            raise ModelError(f'{name} matrix entries must be finite, got '
+                             f'{int(np.count_nonzero(~np.isfinite(data)))} NaN or inf')
+        asymmetry = matrix_asymmetry(matrix)
+        if asymmetry > SYMMETRY_TOLERANCE:
+            raise ModelError(f'{name} matrix must be symmetric, got max asymmetry '
+                             f'{asymmetry:.2g}')
+    axes = np.asarray(fe.dof_axes)
+    if np.any((axes < 0) | (axes > 5)):
+        bad = axes[(axes < 0) | (axes > 5)][0]
+        raise ModelError(f'dof_axes must be 0..5 (x, y, z, rx, ry, rz), got {int(bad)}')
+    pairs = np.asarray(fe.dof_node_ids, dtype=np.int64) * 8 + axes
+    unique, counts = np.unique(pairs, return_counts=True)
+    if np.any(counts > 1):
+        twice = unique[counts > 1][0]
+        raise ModelError(f'each DOF must appear once in the DOF map, got node {twice // 8} '
+                         f'{AXIS_NAMES[twice % 8]} {counts[counts > 1][0]} times')
+    diagonal = fe.mass.diagonal()
+    if np.any(diagonal < 0):
+        row = int(np.flatnonzero(diagonal < 0)[0])
+        raise ModelError('mass matrix must be positive semi-definite, got diagonal entry '
+                         f'{diagonal[row]:.3g} at node {int(fe.dof_node_ids[row])} '
+                         f'{AXIS_NAMES[int(axes[row])]}')
+    grounded = np.asarray(fe.grounded, dtype=bool)
+    if grounded.all():
+        raise ModelError('model must have at least one free DOF, got none')
+    if not grounded.any():
+        raise ModelError('model must have at least one grounded DOF, got none')
+
+
+def matrix_asymmetry(matrix) -> float:
+    """Return max|A - A^T| / max|A| [-] of a sparse or dense matrix (0 for a zero matrix)."""
+    matrix = sp.csr_matrix(matrix)
+    scale = abs(matrix).max() if matrix.nnz else 0.0
+    if scale == 0:
+        return 0.0
+    diff = matrix - matrix.T
+    return float(abs(diff).max() / scale) if diff.nnz else 0.0
+
+
+def extract_modes(fe: FeModel, max_frequency_hz: float = math.inf,
+                  max_modes: int | None = None, *, output_nodes=None,
+                  dense_limit: int = DENSE_LIMIT, source: str = '',
+                  warn: bool = True) -> Extraction:
+    """
+    Fixed-base modes of an FE model up to a cutoff frequency or a mode count.
+
+    Parameters
+    ----------
+    fe : FeModel
+        Stiffness [N/m] and mass [kg] with the grounded DOFs marked; `dof_axes` 0-2 are
+        translations, 3-5 rotations.
+    max_frequency_hz : float
+        Keep the modes at or below this frequency [Hz]; inf keeps all (dense) or stops at
+        the mode count (sparse).
+    max_modes : int, optional
+        Keep at most this many modes [-]; default: no limit for a dense solution,
+        `DEFAULT_MAX_MODES` for a sparse one.
+    output_nodes : sequence of int, optional
+        Nodes whose translations become rows of the shapes (the DOFs that may carry
+        equipment); default every free node.
+    dense_limit : int
+        Largest free-DOF count solved densely [-].
+    source : str
+        Origin recorded in the model.
+    warn : bool
+        Issue a `CompletenessWarning` when a direction is captured below the threshold.
+
+    Returns
+    -------
+    Extraction
+        Modes in ascending frequency, mass-normalised (Phi^T M_ii Phi = I), each signed so
+        that its largest component is positive.
+
+    Notes
+    -----
+    With the DOFs split into internal i and grounded r (the paper's Eqs. 8-11), the modes
+    solve (K_ii - Lambda M_ii) Phi = 0, and the participation factors for base translation
+    along axis d are l_d = Phi^T (M_ii Phi_ir + M_ir Phi_rr) e_d, where Phi_ir and Phi_rr
+    hold ones at the translation DOFs along d (rotations: zero). The sum of l_d^2 over all
+    modes is e^T M_ri M_ii^-1 M_ir e, which is the mass on the free DOFs for a lumped mass
+    matrix.
+
+    """
+    check_fe_model(fe)
+    if not max_frequency_hz > 0:
+        raise ModelError(f'max_frequency_hz must be positive, got {max_frequency_hz!r}')
+    if max_modes is not None and max_modes < 1:
+        raise ModelError(f'max_modes must be at least 1, got {max_modes!r}')
+    free = ~np.asarray(fe.grounded, dtype=bool)
+    stiffness = sp.csr_matrix(fe.stiffness, copy=True)
+    mass = sp.csr_matrix(fe.mass, copy=True)
+    stiffness.eliminate_zeros()
+    mass.eliminate_zeros()
+    k_ii = stiffness[free][:, free]
+    m_ii = mass[free][:, free]
+    n_free = k_ii.shape[0]
+    lambda_cut = (2 * np.pi * max_frequency_hz) ** 2
+
+    if n_free <= dense_limit:
+        method = 'dense eigh'
+        eigenvalues, shapes = _dense_modes(k_ii.toarray(), m_ii.toarray())
+        keep = eigenvalues <= lambda_cut
+        complete = bool(max_modes is None or keep.sum() <= max_modes)
+        if max_modes is not None:
+            keep[max_modes:] = False
+        eigenvalues, shapes = eigenvalues[keep], shapes[:, keep]
+    else:
+        method = 'shift-invert eigsh'
+        count = DEFAULT_MAX_MODES if max_modes is None else max_modes
+        eigenvalues, shapes, complete = _sparse_modes(k_ii, m_ii, lambda_cut, count)
+    if len(eigenvalues) == 0:
+        raise ModelError(f'model must have a mode at or below max_frequency_hz = '
+                         f'{max_frequency_hz:g} Hz, got a lowest mode of '
+                         f'{_lowest_frequency(k_ii, m_ii, n_free, dense_limit):.4g} Hz')
+    signs = np.sign(shapes[np.argmax(np.abs(shapes), axis=0), np.arange(shapes.shape[1])])
+    shapes = shapes * signs
+
+    axes = np.asarray(fe.dof_axes)
+    rigid = (axes[:, None] == np.arange(3)).astype(float)              # (n_dof, 3)
+    participation = shapes.T @ (mass[free] @ rigid)      # Phi^T (M_ii Phi_ir + M_ir Phi_rr)
+    rigid_body_mass = np.einsum('ia,ia->a', rigid, mass @ rigid)
+    rows = axes[free] < 3
+    if output_nodes is not None:
+        wanted = np.asarray(list(output_nodes), dtype=np.int64)
+        missing = np.setdiff1d(wanted, fe.dof_node_ids[free][rows])
+        if len(missing):
+            raise ModelError('output_nodes must be free nodes of the model, got '
+                             f'{[int(n) for n in missing[:5]]}')
+        rows &= np.isin(fe.dof_node_ids[free], wanted)
+    model = ModalModel(
+        frequencies_hz=np.sqrt(eigenvalues) / (2 * np.pi),
+        shapes=shapes[rows],
+        dof_node_ids=np.asarray(fe.dof_node_ids)[free][rows],
+        dof_axes=axes[free][rows],
+        participation=participation,
+        rigid_body_mass=rigid_body_mass,
+        name=fe.name,
+        source=source,
+    )
+    completeness = Completeness(
+        captured=model.effective_mass.sum(axis=0),
+        rigid_body_mass=rigid_body_mass,
+        reachable_mass=_reachable_mass(m_ii, mass[free] @ rigid, rigid_body_mass),
+    )
+    if warn:
+        warn_if_incomplete(completeness, len(eigenvalues), max_frequency_hz)
+    return Extraction(model=model, completeness=completeness, method=method,
+                      free_dof_count=n_free, max_frequency_hz=float(max_frequency_hz),
+                      max_modes=max_modes, complete_to_cutoff=complete)
+
+
+def completeness_of(model: ModalModel, reachable_mass=None) -> Completeness:
+    """Completeness of an existing modal model (reachable mass: default the rigid-body mass)."""
+    rigid = np.asarray(model.rigid_body_mass, dtype=float)
+    reach = rigid if reachable_mass is None else np.asarray(reachable_mass, dtype=float)
+    return Completeness(captured=model.effective_mass.sum(axis=0), rigid_body_mass=rigid,
+                        reachable_mass=reach)
+
+
+def warn_if_incomplete(completeness: Completeness, mode_count: int,
+                       max_frequency_hz: float = math.inf) -> None:
+    """Issue a `CompletenessWarning` naming each axis captured below the threshold."""
+    low = completeness.low_axes
+    if not low:
+        return
+    reach = (f'up to {max_frequency_hz:g} Hz' if math.isfinite(max_frequency_hz)
+             else 'extracted')
+    text = ', '.join(f'{DIRECTIONS[a]} {100 * completeness.fraction[a]:.1f} %' for a in low)
+    warnings.warn(f'the {mode_count} modes {reach} carry too little effective mass: {text} '
+                  f'of the reachable mass (threshold {100 * completeness.threshold:.0f} %); '
+                  'raise the cutoff frequency or the mode count', CompletenessWarning,
+                  stacklevel=3)
+
+
+def _dense_modes(k_ii: np.ndarray, m_ii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Every mode of a small model; massless DOFs (singular M_ii) are handled."""
+    try:
+        eigenvalues, shapes = scipy.linalg.eigh(k_ii, m_ii)
+    except np.linalg.LinAlgError:
+        eigenvalues = shapes = None
+    if eigenvalues is None:
+        # M_ii is singular (massless DOFs) or indefinite: solve M phi = mu K phi instead,
+        # which needs K_ii positive definite, and drop the infinite-frequency modes.
+        try:
+            mu, shapes = scipy.linalg.eigh(m_ii, k_ii)
+        except np.linalg.LinAlgError:
+            raise ModelError('stiffness of the free DOFs must be positive definite (the '
+                             'structure must be restrained) when the mass matrix is '
+                             'singular, got a failed factorisation') from None
+        scale = max(float(np.max(np.abs(mu))), np.finfo(float).tiny)
+        if mu[0] < -1e-9 * scale:
+            raise ModelError('mass matrix of the free DOFs must be positive semi-definite, '
+                             f'got eigenvalue ratio {mu[0] / scale:.3g}')
+        finite = mu > 1e-12 * scale
+        mu, shapes = mu[finite][::-1], shapes[:, finite][:, ::-1]
+        eigenvalues = 1 / mu
+        shapes = shapes / np.sqrt(np.einsum('ij,ik,kj->j', shapes, m_ii, shapes))
+    if eigenvalues[0] <= 0:
+        raise ModelError('stiffness of the free DOFs must be positive definite (the structure '
+                         f'must be restrained), got eigenvalue {eigenvalues[0]:.3g}')
+    return eigenvalues, shapes
+
+
+def _sparse_modes(k_ii, m_ii, lambda_cut: float, max_modes: int):
+    """Lowest modes by shift-invert Lanczos about 0: (eigenvalues, shapes, complete)."""
+    n_free = k_ii.shape[0]
+    k_csc = k_ii.tocsc()
+    try:
+        lu = spla.splu(k_csc, permc_spec='MMD_AT_PLUS_A',
+                       options={'SymmetricMode': True, 'DiagPivotThresh': 0.0})
+    except RuntimeError as exc:
+        raise ModelError('stiffness of the free DOFs must be positive definite (the structure '
+                         f'must be restrained), got a singular matrix ({exc})') from None
+    op_inv = spla.LinearOperator((n_free, n_free), matvec=lu.solve, dtype=float)
+    v0 = np.random.default_rng(20260913).standard_normal(n_free)
+    limit = min(max_modes, n_free - 1)
+    count = min(limit, _FIRST_BLOCK if math.isfinite(lambda_cut) else limit)
+    m_csc = m_ii.tocsc()
+    while True:
+        try:
+            eigenvalues, shapes = spla.eigsh(k_csc, k=count, M=m_csc, sigma=0.0, which='LM',
+                                             OPinv=op_inv, v0=v0)
+        except spla.ArpackNoConvergence as exc:
+            raise ModelError(f'eigsh must converge, got {len(exc.eigenvalues)} of {count} '
+                             'modes (check that the mass matrix is positive semi-definite)'
+                             ) from None
+        order = np.argsort(eigenvalues)
+        eigenvalues, shapes = eigenvalues[order], shapes[:, order]
+        _check_sparse_modes(eigenvalues, shapes, k_csc, m_csc)
+        if eigenvalues[-1] > lambda_cut or count >= limit:
+            break
+        count = min(limit, 2 * count)
+    keep = eigenvalues <= lambda_cut
+    complete = bool(eigenvalues[-1] > lambda_cut)
+    return eigenvalues[keep], shapes[:, keep], complete
+
+
+def _check_sparse_modes(eigenvalues, shapes, k_ii, m_ii) -> None:
+    """Reject non-positive eigenvalues and poor residuals; mass-normalise in place."""
+    if eigenvalues[0] <= 0:
+        raise ModelError('stiffness of the free DOFs must be positive definite (the structure '
+                         f'must be restrained), got eigenvalue {eigenvalues[0]:.3g}')
+    m_phi = m_ii @ shapes
+    modal_mass = np.einsum('ij,ij->j', shapes, m_phi)
+    if np.any(modal_mass <= 0):
+        raise ModelError('mass matrix of the free DOFs must be positive semi-definite, got '
+                         f'modal mass {modal_mass.min():.3g}')
+    shapes /= np.sqrt(modal_mass)
+    m_phi /= np.sqrt(modal_mass)
+    k_phi = k_ii @ shapes
+    residual = np.linalg.norm(k_phi - m_phi * eigenvalues, axis=0)
+    scale = np.linalg.norm(k_phi, axis=0)
+    worst = float(np.max(residual / scale))
+    if worst > 1e-6:
+        raise ModelError(f'eigenvector residuals must be below 1e-6, got {worst:.2g} (the '
+                         'matrices may be indefinite)')
+
+
+def _reachable_mass(m_ii, coupling: np.ndarray, rigid_body_mass: np.ndarray) -> np.ndarray:
+    """e^T M_ri M_ii^-1 M_ir e per axis when M_ii is diagonal, else the rigid-body mass."""
+    off_diagonal = m_ii - sp.diags(m_ii.diagonal())
+    if off_diagonal.count_nonzero():
+        return rigid_body_mass.copy()
+    diagonal = m_ii.diagonal()
+    massive = diagonal > 0
+    return np.sum(coupling[massive] ** 2 / diagonal[massive, None], axis=0)
+
+
+def _lowest_frequency(k_ii, m_ii, n_free: int, dense_limit: int) -> float:
+    """First natural frequency [Hz], for the message when a cutoff leaves no mode."""
+    if n_free <= dense_limit:
+        eigenvalues, _ = _dense_modes(k_ii.toarray(), m_ii.toarray())
+    else:
+        eigenvalues, _, _ = _sparse_modes(k_ii, m_ii, 0.0, 1)
+    return float(np.sqrt(eigenvalues[0]) / (2 * np.pi))

@@ -1,0 +1,130 @@
+"""
+Unit systems of model files, and their conversion to SI at the io boundary.
+
+A structural model is in a consistent system of force F, length L and time (always
+seconds here), whose mass unit is F s^2 / L. A system is named like NASTRAN's
+PARAM,UNITSYS: 'FORCE-LENGTH', e.g. 'N-M' (SI, alias 'SI'), 'N-MM' (tonne), 'MN-MM'
+(milli-newton and millimetre: kg, as NX writes it), 'KN-M' (tonne), 'LBF-IN'
+(lbf s^2/in), 'LBF-FT' (slug). 'MN' is the milli-newton, as in NX (never the meganewton).
+
+Only the mass unit changes what the coupled method sees: mass-normalised mode shapes
+scale as mass^-1/2 [kg^-1/2], participation factors as mass^1/2 [kg^1/2], and effective
+and rigid-body masses as mass [kg]; translations are length per length and frequencies
+do not depend on the system (if it is consistent), so results in g need no other
+conversion. NASTRAN's PARAM,WTMASS multiplies the mass values of the bulk data: its
+eigenvectors are normalised to the scaled (consistent) mass, so a model whose bulk data
+masses are in `mass_unit` has the consistent mass unit `mass_unit / WTMASS`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from randvib_ros.core.errors import ModelError
+
+FORCE_UNITS_N = {'N': 1.0, 'MN': 1e-3, 'CN': 1e-2, 'KN': 1e3, 'LBF': 4.4482216152605,
+                 'KGF': 9.80665}
+"""Force units [N] (MN: milli-newton, as in NX's UNITSYS)."""
+
+LENGTH_UNITS_M = {'M': 1.0, 'MM': 1e-3, 'CM': 1e-2, 'IN': 0.0254, 'FT': 0.3048}
+"""Length units [m]."""
+
+MASS_UNITS_KG = {
+    'kg': 1.0, 'g': 1e-3, 't': 1e3, 'tonne': 1e3, 'Mg': 1e3,
+    'lbm': 0.45359237, 'slug': 14.593902937206364,
+    'lbf-s^2/in': 4.4482216152605 / 0.0254, 'slinch': 4.4482216152605 / 0.0254,
+}
+"""Mass units [kg] accepted by name (bulk-data masses, before WTMASS)."""
+
+SYSTEM_ALIASES = {'SI': 'N-M'}
+
+
+@dataclass(frozen=True)
+class UnitSystem:
+    """
+    A model's units and the factors that bring them to SI.
+
+    Attributes
+    ----------
+    name : str
+        'N-MM', 'LBF-IN', ..., or 'mass unit <u>, WTMASS <w>' when only the mass is known.
+    mass_kg : float
+        The consistent mass unit [kg] (what mass-normalised shapes refer to).
+    force_n, length_m : float or None
+        Force [N] and length [m] units, when known.
+    wtmass : float
+        NASTRAN's WTMASS applied to the bulk-data masses [-] (1 if none).
+
+    """
+
+    name: str
+    mass_kg: float
+    force_n: float | None = None
+    length_m: float | None = None
+    wtmass: float = 1.0
+
+    @property
+    def stiffness_to_si(self) -> float:
+        """Factor from the model's stiffness unit F/L to [N/m]."""
+        if self.force_n is None or self.length_m is None:
+            raise ModelError(f'units must give force and length to convert a stiffness, '
+                             f'got {self.name!r}')
+        return self.force_n / self.length_m
+
+    def to_dict(self) -> dict:
+        """JSON-ready form, stored in model files as `source_units`."""
+        return {'system': self.name, 'mass_unit_kg': self.mass_kg, 'force_unit_n': self.force_n,
+                'length_unit_m': self.length_m, 'wtmass': self.wtmass}
+
+
+def parse_unit_system(spec, what: str = 'units') -> UnitSystem:
+    """
+    A unit system from a name ('N-MM', 'SI'), or a mapping.
+
+    Mappings: {'system': 'N-MM'}, {'force': 'N', 'length': 'mm'}, or {'mass': 't'} (only
+    for modal data, which needs no stiffness), each with an optional 'wtmass'. `what` names
+    the field in messages.
+    """
+    if isinstance(spec, str):
+        return _named_system(spec, what)
+    if not isinstance(spec, dict) or not spec:
+        raise ModelError(f"{what} must be a system name like 'N-MM' or a mapping with "
+                         f"'force' and 'length' (or 'mass'), got {spec!r}")
+    wtmass = _wtmass(spec.get('wtmass', 1.0), what)
+    if 'system' in spec or ('force' in spec and 'length' in spec):
+        text = spec.get('system') or f'{spec["force"]}-{spec["length"]}'
+        system = _named_system(str(text), what)
+        return UnitSystem(system.name, system.mass_kg, system.force_n, system.length_m, wtmass)
+    if 'mass' in spec:
+        return mass_unit_system(str(spec['mass']), wtmass, what)
+    raise ModelError(f"{what} must have 'system', 'force' and 'length', or 'mass', got "
+                     f'keys {sorted(spec)}')
+
+
+def mass_unit_system(mass_unit: str, wtmass: float = 1.0, what: str = 'mass_unit') -> UnitSystem:
+    """The system of a model known only by its bulk-data mass unit and WTMASS."""
+    if mass_unit not in MASS_UNITS_KG:
+        raise ModelError(f'{what} must be one of {", ".join(MASS_UNITS_KG)}, got {mass_unit!r}')
+    wtmass = _wtmass(wtmass, what)
+    name = f'mass unit {mass_unit}' + (f', WTMASS {wtmass:g}' if wtmass != 1.0 else '')
+    return UnitSystem(name, MASS_UNITS_KG[mass_unit] / wtmass, wtmass=wtmass)
+
+
+def _named_system(text: str, what: str) -> UnitSystem:
+    name = SYSTEM_ALIASES.get(text.strip().upper(), text.strip().upper())
+    force, _, length = name.partition('-')
+    if force not in FORCE_UNITS_N or length not in LENGTH_UNITS_M:
+        raise ModelError(f"{what} must be FORCE-LENGTH with force in {', '.join(FORCE_UNITS_N)} "
+                         f"and length in {', '.join(LENGTH_UNITS_M)} (or 'SI'), got {text!r}")
+    force_n, length_m = FORCE_UNITS_N[force], LENGTH_UNITS_M[length]
+    return UnitSystem(name, force_n / length_m, force_n, length_m)
+
+
+def _wtmass(value, what: str) -> float:
+    try:
+        wtmass = float(value)
+    except (TypeError, ValueError):
+        wtmass = float('nan')
+    if not wtmass > 0 or wtmass == float('inf'):
+        raise ModelError(f'{what} WTMASS must be a positive number, got {value!r}')
+    return wtmass
