@@ -25,7 +25,7 @@ from randvib_ros.io.report import load_to_dict, modes_to_dict, sweep_to_dict
 EXIT_BAD_INPUT = 2
 EXIT_CHECK_FAILED = 1
 
-COMMAND_MODULES: tuple[str, ...] = ()
+COMMAND_MODULES: tuple[str, ...] = ('randvib_ros.model_cli',)
 """Modules adding subcommand groups: each has `register(subparsers)` and imports ROS or
 MCAP only inside the functions it runs, so analysis commands never load them."""
 

@@ -60,6 +60,7 @@ import numpy as np
 from randvib_ros import __version__
 from randvib_ros.core.errors import ModelError
 from randvib_ros.core.modal import ModalModel
+from randvib_ros.io.unit_systems import parse_unit_system
 
 FORMAT = 'randvib-modal'
 VERSION = 1
@@ -135,7 +136,8 @@ def write_modal_file(model: ModalModel, path, *, completeness: dict | None = Non
         'units': UNITS,
         'participation_convention': PARTICIPATION_CONVENTION,
         'total_mass_kg': float(np.max(arrays['rigid_body_mass'])),
-        'source_units': source_units or base.get('source_units') or {'system': 'N-M'},
+        'source_units': (source_units or base.get('source_units')
+                         or parse_unit_system('SI').to_dict()),
         'damping': (damping_note or base.get('damping')) if damping is not None else None,
         'completeness': completeness or base.get('completeness'),
         'provenance': {
