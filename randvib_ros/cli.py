@@ -17,7 +17,7 @@ from randvib_ros.core.damping import DEFAULT_DAMPING_RATIO, Damping
 from randvib_ros.core.errors import InputError, RandvibError
 from randvib_ros.core.modal import parse_mode_spec
 from randvib_ros.core.sweep import sweep_component
-from randvib_ros.core.units import DIRECTIONS, accel_to_g
+from randvib_ros.core.units import DIRECTIONS
 from randvib_ros.io.models import DEFAULT_MODEL, load_model
 from randvib_ros.io.psd_files import DEFAULT_PSD, resolve_psd
 from randvib_ros.io.report import load_to_dict, modes_to_dict, sweep_to_dict
@@ -25,7 +25,7 @@ from randvib_ros.io.report import load_to_dict, modes_to_dict, sweep_to_dict
 EXIT_BAD_INPUT = 2
 EXIT_CHECK_FAILED = 1
 
-COMMAND_MODULES: tuple[str, ...] = ('randvib_ros.model_cli',)
+COMMAND_MODULES: tuple[str, ...] = ('randvib_ros.node.commands', 'randvib_ros.model_cli')
 """Modules adding subcommand groups: each has `register(subparsers)` and imports ROS or
 MCAP only inside the functions it runs, so analysis commands never load them."""
 
@@ -106,7 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--version', action='version', version=f'randvib {__version__}')
     sub = parser.add_subparsers(dest='command', required=True, parser_class=_Parser)
 
-    modes = sub.add_parser('modes', help="fixed-base modes and effective masses (Table 1)")
+    modes = sub.add_parser('modes', help='fixed-base modes and effective masses (Table 1)')
     _add_model_options(modes)
     modes.set_defaults(func=run_modes)
 
@@ -122,7 +122,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_analysis_options(sweep, many=True)
     sweep.set_defaults(func=run_sweep)
 
-    validate = sub.add_parser('validate', help="check the built-in truss against the paper")
+    validate = sub.add_parser('validate', help='check the built-in truss against the paper')
     validate.add_argument('--json', action='store_true', help='print one JSON object')
     validate.set_defaults(func=run_validate)
     for module in COMMAND_MODULES:
@@ -232,15 +232,19 @@ def run_validate(args) -> int:
     for r in tables:
         note = 'misprint' if r['misprint'] else ('ok' if r['ok'] else 'FAIL')
         print(f'  {r["case"]} {r["fc_hz"]:6.1f} {r["mu"]:<6g} | {r["present_g"]:6.2f} '
-              f'{r["paper_method_g"]:6.2f} ({100 * (r["paper_method_g"] / r["present_g"] - 1):+5.2f} %)'
+              f'{r["paper_method_g"]:6.2f} ({_percent(r["paper_method_g"], r["present_g"])})'
               f' | {r["nastran_g"]:6.2f} {r["modal_method_g"]:6.2f} '
-              f'({100 * (r["modal_method_g"] / r["nastran_g"] - 1):+5.2f} %)  {note}')
+              f'({_percent(r["modal_method_g"], r["nastran_g"])})  {note}')
     print('Direct FRF of the complete model [g]: case f_c mu | direct, modal, paper')
     for r in direct:
         print(f'  {r["case"]} {r["fc_hz"]:6.1f} {r["mu"]:<6g} | {r["direct_g"]:8.4f} '
               f'{r["modal_g"]:8.4f} {r["paper_g"]:8.4f}  {"ok" if r["ok"] else "FAIL"}')
     print('all checks pass' if ok else 'SOME CHECKS FAIL')
     return 0 if ok else EXIT_CHECK_FAILED
+
+
+def _percent(value: float, reference: float) -> str:
+    return f'{100 * (value / reference - 1):+5.2f} %'
 
 
 def _one(text: str, field: str) -> float:

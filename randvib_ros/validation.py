@@ -1,4 +1,5 @@
-"""The paper's published numbers and the comparison of this package against them.
+"""
+The paper's published numbers and the comparison of this package against them.
 
 Source: "Evaluation of Flight Equipment Acceleration Caused by Random Vibration Loads"
 (the project's spec/paper.txt), Sec. III: Table 1 (modes of the truss), Table 2 (cases),

@@ -2,16 +2,16 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import dataclass
 import math
 import warnings
-from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
 from randvib_ros.core.coupled import METHODS, bare_transfer, component_transfer, solve_coupled
 from randvib_ros.core.damping import DEFAULT_DAMPING_RATIO, Damping, as_damping
-from randvib_ros.core.errors import InputError, require
+from randvib_ros.core.errors import require
 from randvib_ros.core.estimates import expected_peak_factor, miles_rms
 from randvib_ros.core.excitation import parse_axis, parse_excitation
 from randvib_ros.core.modal import ModalModel, ModeSelection, select_modes
@@ -34,7 +34,8 @@ class RandvibWarning(UserWarning):
 
 @dataclass(frozen=True)
 class ComponentCase:
-    """A validated component request.
+    """
+    A validated component request.
 
     Attributes
     ----------
@@ -58,6 +59,7 @@ class ComponentCase:
         Structure modes kept.
     method : str
         'modal' or 'paper' (see `randvib_ros.core.coupled.METHODS`).
+
     """
 
     node_id: int
@@ -74,7 +76,8 @@ class ComponentCase:
 
 @dataclass(frozen=True)
 class ComponentLoad:
-    """Everything an evaluation yields, SI units (accelerations [m/s^2], PSDs [(m/s^2)^2/Hz]).
+    """
+    Everything an evaluation yields, SI units (accelerations [m/s^2], PSDs [(m/s^2)^2/Hz]).
 
     Attributes
     ----------
@@ -102,6 +105,7 @@ class ComponentLoad:
         Base input, bare mount, coupled mount (Eq. 26) and component PSDs on `freq_hz`.
     warnings : tuple of str
         Suspicious but valid input.
+
     """
 
     case: ComponentCase
@@ -153,7 +157,8 @@ def resolve_case(model: ModalModel, psd: PsdSpec, *, node_id: int, direction: st
                  mass_ratio: float | None = None, excitation=None,
                  damping=DEFAULT_DAMPING_RATIO, modes: str | Sequence[int] = 'all',
                  method: str = 'modal') -> tuple[ComponentCase, list[str]]:
-    """Validate a request against the model; return the case and its warnings.
+    """
+    Validate a request against the model; return the case and its warnings.
 
     Exactly one of `component_mass` [kg] and `mass_ratio` [-] is given (None or 0 means
     absent, as ROS fields arrive as zero).
@@ -193,13 +198,14 @@ def resolve_case(model: ModalModel, psd: PsdSpec, *, node_id: int, direction: st
     f_lo, f_hi = psd.band_hz
     if not f_lo <= fc <= f_hi:
         notes.append(f'hard_mounted_frequency {fc:g} Hz lies outside the PSD band '
-                     f'{f_lo:g}-{f_hi:g} Hz: Miles\' estimate is zero there')
+                     f"{f_lo:g}-{f_hi:g} Hz: Miles' estimate is zero there")
     return case, notes
 
 
 def evaluate_component(model: ModalModel, psd: PsdSpec, *, freq_hz=None,
                        duration_s: float = DEFAULT_DURATION_S, **request) -> ComponentLoad:
-    """Acceleration of a component on the structure under a base random vibration.
+    """
+    Acceleration of a component on the structure under a base random vibration.
 
     Parameters
     ----------
@@ -219,6 +225,7 @@ def evaluate_component(model: ModalModel, psd: PsdSpec, *, freq_hz=None,
     Returns
     -------
     ComponentLoad
+
     """
     case, notes = resolve_case(model, psd, **request)
     grid = default_output_grid(psd) if freq_hz is None else _check_grid(freq_hz)

@@ -1,4 +1,5 @@
-"""The coupled modal method (paper Sec. II, Eqs. 12-26): component on one DOF of a structure.
+"""
+The coupled modal method (paper Sec. II, Eqs. 12-26): component on one DOF of a structure.
 
 The structure is represented by N fixed-base modes; the component (mass m_c on a spring of
 hard-mounted frequency f_c) adds one coordinate, its displacement delta relative to the
@@ -23,6 +24,7 @@ import numpy as np
 import scipy.linalg
 
 from randvib_ros.core.damping import Damping
+from randvib_ros.core.errors import show
 from randvib_ros.core.spectral import ModalTransfer
 
 METHODS = ('modal', 'paper')
@@ -44,7 +46,8 @@ heavy, soft-mounted components.
 
 @dataclass(frozen=True)
 class CoupledModes:
-    """Modes of the structure with the component attached (fixed base).
+    """
+    Modes of the structure with the component attached (fixed base).
 
     Attributes
     ----------
@@ -59,6 +62,7 @@ class CoupledModes:
         Structure mode shapes at the mounting DOF phi [kg^-1/2].
     rigid_motion : (n_inputs,) float
         Mounting-DOF rigid-body motion per unit base motion t [-].
+
     """
 
     frequencies_hz: np.ndarray
@@ -69,7 +73,7 @@ class CoupledModes:
 
     @property
     def mount_participation(self) -> np.ndarray:
-        """phi^T Psi_q L: each coupled mode's share of the mount's elastic motion (n_inputs, N+1)."""
+        """phi^T Psi_q L: each coupled mode's share of the mount's motion (n_inputs, N+1)."""
         return (self.mount_shapes @ self.shapes[:-1]) * self.participation
 
     @property
@@ -81,7 +85,8 @@ class CoupledModes:
 def solve_coupled(structure_freq_hz: np.ndarray, mount_shapes: np.ndarray,
                   participation: np.ndarray, rigid_motion: np.ndarray,
                   component_mass: float, component_freq_hz: float) -> CoupledModes:
-    """Solve the coupled eigenproblem of Eq. 12 and the participation factors of Eq. 17.
+    """
+    Solve the coupled eigenproblem of Eq. 12 and the participation factors of Eq. 17.
 
     Parameters
     ----------
@@ -97,6 +102,7 @@ def solve_coupled(structure_freq_hz: np.ndarray, mount_shapes: np.ndarray,
         m_c [kg].
     component_freq_hz : float
         Hard-mounted natural frequency f_c [Hz].
+
     """
     phi = np.asarray(mount_shapes, float)
     n = len(phi)
@@ -122,7 +128,8 @@ def solve_coupled(structure_freq_hz: np.ndarray, mount_shapes: np.ndarray,
 
 def component_transfer(modes: CoupledModes, damping: Damping, method: str,
                        component_freq_hz: float) -> tuple[ModalTransfer, ModalTransfer]:
-    """Absolute accelerations of the component and of its mount per unit base acceleration.
+    """
+    Absolute accelerations of the component and of its mount per unit base acceleration.
 
     Returns
     -------
@@ -137,6 +144,7 @@ def component_transfer(modes: CoupledModes, damping: Damping, method: str,
               mount      t - sum_j (phi^T Psi_q,j) L_j f^2 / D_j
     'paper':  component  -sum_j Psi_N+1,j L_j (f_c^2 + 2 i zeta f f_c) / D_j      (Eq. 20)
               mount      -sum_j Psi_N+1,j L_j (f_c^2 - f^2 + 2 i zeta f f_c) / D_j (Eq. 25)
+
     """
     freq = modes.frequencies_hz
     zeta = damping.at(freq)
@@ -161,13 +169,14 @@ def component_transfer(modes: CoupledModes, damping: Damping, method: str,
         b = g * 2j * zeta_c * component_freq_hz
         none = np.zeros(n_inputs, complex)
         return (transfer(none, a, b, zeros), transfer(none, a, b, -g))
-    raise ValueError(f'method must be one of {", ".join(METHODS)}, got {method!r}')
+    raise ValueError(f'method must be one of {", ".join(METHODS)}, got {show(method)}')
 
 
 def bare_transfer(structure_freq_hz: np.ndarray, mount_shapes: np.ndarray,
                   participation: np.ndarray, rigid_motion: np.ndarray,
                   damping: Damping) -> ModalTransfer:
-    """Absolute acceleration of a structure DOF without the component, per unit base input.
+    """
+    Absolute acceleration of a structure DOF without the component, per unit base input.
 
     H(f) = t - sum_k phi_k (l R)_k f^2 / D_k(f), batched over the inputs (n_inputs,).
     """

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from randvib_ros.core.errors import InputError
+from randvib_ros.core.errors import InputError, show
 
 DEFAULT_DAMPING_RATIO = 0.05
 """The paper's (and ECSS's) default viscous damping ratio [-]: Q = 10."""
@@ -14,7 +14,8 @@ DEFAULT_DAMPING_RATIO = 0.05
 
 @dataclass(frozen=True)
 class Damping:
-    """Viscous damping ratio as a function of modal frequency.
+    """
+    Viscous damping ratio as a function of modal frequency.
 
     A single ratio applies to every mode. A table (like NASTRAN's TABDMP1) gives ratios at
     frequencies, interpolated linearly and held constant beyond its ends.
@@ -25,6 +26,7 @@ class Damping:
         Table frequencies [Hz], strictly increasing (one entry for a constant ratio).
     ratio : (n,) float
         Damping ratios zeta [-], each in (0, 1).
+
     """
 
     freq_hz: np.ndarray
@@ -38,10 +40,10 @@ class Damping:
                              f'{freq.size} frequencies and {ratio.size} ratios')
         bad = ~(np.isfinite(ratio) & (ratio > 0) & (ratio < 1))
         if bad.any():
-            raise InputError(f'damping_ratio must be in (0, 1), got {ratio[bad][0]!r}')
+            raise InputError(f'damping_ratio must be in (0, 1), got {show(ratio[bad][0])}')
         if len(freq) > 1 and not (np.all(np.isfinite(freq)) and np.all(np.diff(freq) > 0)):
             raise InputError(f'damping table frequencies must increase strictly [Hz], got '
-                             f'{freq.tolist()!r}')
+                             f'{show(freq.tolist())}')
         object.__setattr__(self, 'freq_hz', freq)
         object.__setattr__(self, 'ratio', ratio)
 
@@ -75,7 +77,8 @@ def as_damping(value) -> Damping:
         try:
             ratio = float(value)
         except (TypeError, ValueError):
-            raise InputError(f'damping_ratio must be a number in (0, 1), got {value!r}') from None
+            raise InputError('damping_ratio must be a number in (0, 1), '
+                             f'got {show(value)}') from None
         return Damping.constant(ratio)
     freq, ratio = value
     return Damping(np.asarray(freq, float), np.asarray(ratio, float))

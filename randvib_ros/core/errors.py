@@ -1,4 +1,5 @@
-"""Exceptions raised by the analysis core.
+"""
+Exceptions raised by the analysis core.
 
 Every message names the field, the rule and the value, on one line, so that the command line,
 the ROS node and a log reader can show it as it is.
@@ -17,7 +18,16 @@ class ModelError(RandvibError, ValueError):
     """A structural model is inconsistent or cannot be used."""
 
 
+def show(value: object) -> str:
+    """Render a value for a message: numpy scalars and arrays as plain Python, strings quoted."""
+    if hasattr(value, 'tolist'):
+        value = value.tolist()
+    if isinstance(value, dict):
+        return '{' + ', '.join(f'{k}={show(v)}' for k, v in value.items()) + '}'
+    return repr(value)
+
+
 def require(condition: bool, field: str, rule: str, value: object) -> None:
     """Raise `InputError` reading ``'<field> must <rule>, got <value>'`` unless `condition`."""
     if not condition:
-        raise InputError(f'{field} must {rule}, got {value!r}')
+        raise InputError(f'{field} must {rule}, got {show(value)}')

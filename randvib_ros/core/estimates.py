@@ -7,14 +7,15 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.optimize
 
-from randvib_ros.core.errors import InputError
+from randvib_ros.core.errors import InputError, show
 from randvib_ros.core.spectral import integrate_adaptive
 
 EULER_GAMMA = 0.5772156649015329
 
 
 def miles_rms(freq_hz: float, psd_level: float, quality_factor: float) -> float:
-    """Miles' equation (Eq. 1): RMS acceleration of an SDOF on white noise.
+    """
+    Miles' equation (Eq. 1): RMS acceleration of an SDOF on white noise.
 
     Parameters
     ----------
@@ -29,12 +30,14 @@ def miles_rms(freq_hz: float, psd_level: float, quality_factor: float) -> float:
     -------
     float
         sqrt(pi / 2 * f_n * S(f_n) * Q) [m/s^2] (or [g]).
+
     """
     return float(np.sqrt(np.pi / 2 * freq_hz * psd_level * quality_factor))
 
 
 def sdof_transmissibility(freq_hz, natural_freq_hz: float, zeta: float) -> np.ndarray:
-    """Absolute-acceleration transmissibility of a base-excited SDOF [-].
+    """
+    Absolute-acceleration transmissibility of a base-excited SDOF [-].
 
     T(f) = (f_n^2 + 2 i zeta f f_n) / (f_n^2 - f^2 + 2 i zeta f f_n).
     """
@@ -44,7 +47,8 @@ def sdof_transmissibility(freq_hz, natural_freq_hz: float, zeta: float) -> np.nd
 
 
 def tuned_amplification(zeta: float) -> tuple[float, float]:
-    """Effective amplification Q_eff,TC of a light component tuned to an SDOF structure mode.
+    """
+    Effective amplification Q_eff,TC of a light component tuned to an SDOF structure mode.
 
     Q_eff,TC = sigma_delta / sigma_yc for mu -> 0 on white noise, with sigma_yc from Miles'
     equation (as the paper's Sec. III.B uses it) and sigma_delta exact: the component is
@@ -62,6 +66,7 @@ def tuned_amplification(zeta: float) -> tuple[float, float]:
     (q_eff, tuning) : float, float
         The amplification [-] and the f_c / f_1 where it is largest [-]. At zeta = 0.05 this
         gives 7.18 at f_c / f_1 = 1.003, the 7.2 the paper quotes from its Ref. 7.
+
     """
     edges = np.unique(np.r_[np.linspace(0.0, 3.0, 121), np.geomspace(3.0, 1e4, 60)])
     miles_area = np.pi / (4 * zeta)                       # pi f_1 Q / 2 with f_1 = 1
@@ -79,7 +84,8 @@ def tuned_amplification(zeta: float) -> tuple[float, float]:
 
 @dataclass(frozen=True)
 class LightComponentAsymptote:
-    """The mu -> 0 limit of the envelope when one structure mode dominates (Sec. III.B).
+    """
+    The mu -> 0 limit of the envelope when one structure mode dominates (Sec. III.B).
 
     Attributes
     ----------
@@ -95,6 +101,7 @@ class LightComponentAsymptote:
         Q_eff,TC [-].
     component_rms : float
         Q_eff,TC * sigma_yc, the asymptote.
+
     """
 
     mode_number: int
@@ -112,7 +119,8 @@ class LightComponentAsymptote:
 def light_component_asymptote(frequency_hz: float, mount_shape: float, participation: float,
                               psd_level: float, zeta: float,
                               mode_number: int) -> LightComponentAsymptote:
-    """Sec. III.B's estimate for one dominant mode.
+    """
+    Sec. III.B's estimate for one dominant mode.
 
     Parameters
     ----------
@@ -128,9 +136,11 @@ def light_component_asymptote(frequency_hz: float, mount_shape: float, participa
         Damping ratio [-], Q = 1 / (2 zeta).
     mode_number : int
         1-based number recorded in the result.
+
     """
     if psd_level <= 0:
-        raise InputError(f'dominant mode frequency must lie in the PSD band, got {frequency_hz!r} Hz')
+        raise InputError('dominant mode frequency must lie in the PSD band, '
+                         f'got {show(frequency_hz)} Hz')
     effective_mass = participation**2
     mount_rms = abs(mount_shape) * np.sqrt(effective_mass) * miles_rms(
         frequency_hz, psd_level, 1 / (2 * zeta))
@@ -139,13 +149,14 @@ def light_component_asymptote(frequency_hz: float, mount_shape: float, participa
 
 
 def expected_peak_factor(zero_crossing_rate_hz: float, duration_s: float) -> float:
-    """Davenport's expected largest peak of a stationary Gaussian process, in sigmas [-].
+    """
+    Davenport's expected largest peak of a stationary Gaussian process, in sigmas [-].
 
     sqrt(2 ln(nu T)) + gamma / sqrt(2 ln(nu T)), with nu the rate of zero up-crossings [Hz]
     and T the duration [s]; Rayleigh-distributed peaks, valid for nu T well above 1.
     """
     if not (np.isfinite(duration_s) and duration_s > 0):
-        raise InputError(f'duration must be positive [s], got {duration_s!r}')
+        raise InputError(f'duration must be positive [s], got {show(duration_s)}')
     cycles = zero_crossing_rate_hz * duration_s
     if cycles <= np.e:
         return 1.0

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from randvib_ros.core.errors import InputError
+from randvib_ros.core.errors import InputError, show
 from randvib_ros.core.units import DIRECTIONS
 
 
@@ -12,13 +12,14 @@ def parse_axis(name: str, field: str = 'direction') -> int:
     """Axis index (0, 1, 2) of 'x', 'y' or 'z'."""
     key = str(name).strip().lower()
     if key not in DIRECTIONS:
-        raise InputError(f"{field} must be one of 'x', 'y', 'z', got {name!r}")
+        raise InputError(f"{field} must be one of 'x', 'y', 'z', got {show(name)}")
     return DIRECTIONS.index(key)
 
 
 def parse_excitation(spec, default_axis: int, model_axes: tuple[int, ...],
                      field: str = 'excitation_direction') -> np.ndarray:
-    """Unit vectors of the uncorrelated base inputs, shape (n_inputs, 3).
+    """
+    Unit vectors of the uncorrelated base inputs, shape (n_inputs, 3).
 
     Parameters
     ----------
@@ -33,6 +34,7 @@ def parse_excitation(spec, default_axis: int, model_axes: tuple[int, ...],
         Axes the model has.
     field : str
         Name used in error messages.
+
     """
     eye = np.eye(3)
     if spec is None or (isinstance(spec, str) and spec.strip() == ''):
@@ -45,8 +47,9 @@ def parse_excitation(spec, default_axis: int, model_axes: tuple[int, ...],
                 axes = [a for a in axes if a in model_axes]
             missing = [DIRECTIONS[a] for a in axes if a not in model_axes]
             if missing or not axes:
-                raise InputError(f'{field} must be an axis the model has '
-                                 f"({''.join(DIRECTIONS[a] for a in model_axes)}), got {spec!r}")
+                names = ''.join(DIRECTIONS[a] for a in model_axes)
+                raise InputError(f'{field} must be an axis the model has ({names}), '
+                                 f'got {show(spec)}')
             return eye[axes]
         try:
             vector = np.array([float(v) for v in text.split(',')])
@@ -54,12 +57,12 @@ def parse_excitation(spec, default_axis: int, model_axes: tuple[int, ...],
             vector = np.array([])
         if vector.shape != (3,):
             raise InputError(f"{field} must be x, y, z, a combination like 'xyz' or a vector "
-                             f"'ax,ay,az', got {spec!r}")
+                             f"'ax,ay,az', got {show(spec)}")
     else:
         vector = np.asarray(spec, dtype=float)
         if vector.shape != (3,):
-            raise InputError(f'{field} must have 3 components, got {spec!r}')
+            raise InputError(f'{field} must have 3 components, got {show(spec)}')
     norm = np.linalg.norm(vector)
     if not np.isfinite(norm) or norm == 0:
-        raise InputError(f'{field} must be a finite non-zero vector, got {spec!r}')
+        raise InputError(f'{field} must be a finite non-zero vector, got {show(spec)}')
     return (vector / norm)[None, :]

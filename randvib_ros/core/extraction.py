@@ -40,6 +40,9 @@ COMPLETENESS_THRESHOLD = 0.9
 SYMMETRY_TOLERANCE = 1e-8
 """Largest accepted max|A - A^T| / max|A| of the stiffness and mass matrices [-]."""
 
+_SINGULAR = 1e-12
+"""Eigenvalues or pivots below this fraction of the largest count as zero [-]."""
+
 _FIRST_BLOCK = 24
 """Modes asked of the first `eigsh` call when the count is open (doubled until the cutoff)."""
 
@@ -364,7 +367,7 @@ def _dense_modes(k_ii: np.ndarray, m_ii: np.ndarray) -> tuple[np.ndarray, np.nda
         mu, shapes = mu[finite][::-1], shapes[:, finite][:, ::-1]
         eigenvalues = 1 / mu
         shapes = shapes / np.sqrt(np.einsum('ij,ik,kj->j', shapes, m_ii, shapes))
-    if eigenvalues[0] <= 0:
+    if eigenvalues[0] <= _SINGULAR * abs(eigenvalues[-1]):
         raise ModelError('stiffness of the free DOFs must be positive definite (the structure '
                          f'must be restrained), got eigenvalue {eigenvalues[0]:.3g}')
     return eigenvalues, shapes
@@ -380,6 +383,14 @@ def _sparse_modes(k_ii, m_ii, lambda_cut: float, max_modes: int):
     except RuntimeError as exc:
         raise ModelError('stiffness of the free DOFs must be positive definite (the structure '
                          f'must be restrained), got a singular matrix ({exc})') from None
+    if np.array_equal(lu.perm_r, lu.perm_c):
+        # no pivoting: P K P^T = L D L^T with D = diag(U), so K's inertia is D's (Sylvester)
+        pivots = lu.U.diagonal()
+        small = pivots <= _SINGULAR * np.max(np.abs(pivots))
+        if small.any():
+            raise ModelError('stiffness of the free DOFs must be positive definite (the '
+                             f'structure must be restrained), got {int(small.sum())} '
+                             f'non-positive pivots (lowest {pivots.min():.3g})')
     op_inv = spla.LinearOperator((n_free, n_free), matvec=lu.solve, dtype=float)
     v0 = np.random.default_rng(20260913).standard_normal(n_free)
     limit = min(max_modes, n_free - 1)
@@ -406,7 +417,8 @@ def _sparse_modes(k_ii, m_ii, lambda_cut: float, max_modes: int):
 
 def _check_sparse_modes(eigenvalues, shapes, k_ii, m_ii) -> None:
     """Reject non-positive eigenvalues and poor residuals; mass-normalise in place."""
-    if eigenvalues[0] <= 0:
+    scale = abs(k_ii.diagonal()).max() / max(abs(m_ii.diagonal()).max(), np.finfo(float).tiny)
+    if eigenvalues[0] <= _SINGULAR * scale:
         raise ModelError('stiffness of the free DOFs must be positive definite (the structure '
                          f'must be restrained), got eigenvalue {eigenvalues[0]:.3g}')
     m_phi = m_ii @ shapes

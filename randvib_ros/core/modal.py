@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 import scipy.linalg
 
-from randvib_ros.core.errors import InputError, ModelError
+from randvib_ros.core.errors import InputError, ModelError, show
 from randvib_ros.core.truss import FeModel
 from randvib_ros.core.units import DIRECTIONS
 
@@ -18,7 +18,8 @@ AUTO_SELECTION_FRACTION = 0.01
 
 @dataclass(frozen=True)
 class ModalModel:
-    """Fixed-base modal model of a secondary structure: everything the coupled method needs.
+    """
+    Fixed-base modal model of a secondary structure: everything the coupled method needs.
 
     Attributes
     ----------
@@ -43,6 +44,7 @@ class ModalModel:
     provenance : dict
         Where the model came from: source units, method, cutoff, completeness, hashes (for
         reports; never used in computations).
+
     """
 
     frequencies_hz: np.ndarray
@@ -86,17 +88,18 @@ class ModalModel:
         rows = np.flatnonzero(self.dof_node_ids == node_id)
         if len(rows) == 0:
             raise InputError(f'node_id must be a free node of the model '
-                             f'({_id_ranges(self.node_ids)}), got {node_id!r}')
+                             f'({_id_ranges(self.node_ids)}), got {show(node_id)}')
         match = rows[self.dof_axes[rows] == axis]
         if len(match) == 0:
             free = ''.join(DIRECTIONS[a] for a in self.dof_axes[rows])
             raise InputError(f'direction must be one of the free axes of node {node_id} '
-                             f'({free}), got {DIRECTIONS[axis]!r}')
+                             f'({free}), got {show(DIRECTIONS[axis])}')
         return int(match[0])
 
 
 def solve_modes(fe: FeModel, source: str = '') -> ModalModel:
-    """Fixed-base modes of an FE model by a dense generalised eigen-solution.
+    """
+    Fixed-base modes of an FE model by a dense generalised eigen-solution.
 
     Parameters
     ----------
@@ -117,6 +120,7 @@ def solve_modes(fe: FeModel, source: str = '') -> ModalModel:
     (K_ii - Lambda M_ii) Phi = 0 with Phi^T M_ii Phi = I, and the participation factors
     for base translation are l = Phi^T (M_ii Phi_ir + M_ir Phi_rr), where Phi_ir and
     Phi_rr hold ones where a DOF's axis is the translation's axis.
+
     """
     free = ~fe.grounded
     if not free.any():
@@ -130,7 +134,8 @@ def solve_modes(fe: FeModel, source: str = '') -> ModalModel:
     try:
         eigenvalues, shapes = scipy.linalg.eigh(k_ii, m_ii)
     except np.linalg.LinAlgError as exc:
-        raise ModelError(f'mass matrix of the free DOFs must be positive definite ({exc})') from exc
+        raise ModelError('mass matrix of the free DOFs must be positive definite, '
+                         f'got {exc}') from exc
     if eigenvalues[0] <= 0:
         raise ModelError('stiffness of the free DOFs must be positive definite (the structure '
                          f'must be restrained), got eigenvalue {eigenvalues[0]:.3g}')
@@ -138,7 +143,7 @@ def solve_modes(fe: FeModel, source: str = '') -> ModalModel:
     shapes = shapes * signs
 
     rigid = (fe.dof_axes[:, None] == np.arange(3)).astype(float)       # (n_dof, 3)
-    participation = shapes.T @ (mass[free] @ rigid)                      # M_ii Phi_ir + M_ir Phi_rr
+    participation = shapes.T @ (mass[free] @ rigid)      # Phi^T (M_ii Phi_ir + M_ir Phi_rr)
     rigid_body_mass = np.einsum('ia,ij,ja->a', rigid, mass, rigid)
     return ModalModel(
         frequencies_hz=np.sqrt(eigenvalues) / (2 * np.pi),
@@ -154,7 +159,8 @@ def solve_modes(fe: FeModel, source: str = '') -> ModalModel:
 
 @dataclass(frozen=True)
 class ModeSelection:
-    """Modes kept for an analysis and what was left out.
+    """
+    Modes kept for an analysis and what was left out.
 
     Attributes
     ----------
@@ -162,6 +168,7 @@ class ModeSelection:
         0-based indices of the kept modes, ascending frequency.
     excluded_effective_mass : (3,) float
         Effective mass of the dropped modes along x, y, z [kg].
+
     """
 
     indices: np.ndarray
@@ -185,13 +192,14 @@ def parse_mode_spec(text: str) -> str | list[int]:
             numbers.extend(range(int(first), int(last or first) + 1))
     except ValueError:
         raise InputError("modes must be 'all', 'auto' or 1-based mode numbers like '1-5,7', "
-                         f'got {text!r}') from None
+                         f'got {show(text)}') from None
     return numbers
 
 
 def select_modes(model: ModalModel, spec: str | Sequence[int], component_axis: int,
                  excitation: np.ndarray, band_limit_hz: float = np.inf) -> ModeSelection:
-    """Choose the structure modes for an analysis.
+    """
+    Choose the structure modes for an analysis.
 
     Parameters
     ----------
@@ -209,6 +217,7 @@ def select_modes(model: ModalModel, spec: str | Sequence[int], component_axis: i
     band_limit_hz : float
         Highest frequency of the input PSD [Hz]: 'auto' leaves out modes above it, which
         respond quasi-statically (the paper's Table 1 lists the nine modes below 500 Hz).
+
     """
     effective = model.effective_mass
     if isinstance(spec, str):
@@ -224,11 +233,11 @@ def select_modes(model: ModalModel, spec: str | Sequence[int], component_axis: i
         numbers = np.asarray(list(spec), dtype=int)
         if len(numbers) == 0 or np.any((numbers < 1) | (numbers > model.mode_count)):
             raise InputError(f'modes must be 1-based mode numbers from 1 to {model.mode_count}, '
-                             f'got {list(spec)!r}')
+                             f'got {show(list(spec))}')
         keep = np.zeros(model.mode_count, dtype=bool)
         keep[numbers - 1] = True
     if not keep.any():
-        raise InputError(f'modes must select at least one mode, got {spec!r}')
+        raise InputError(f'modes must select at least one mode, got {show(spec)}')
     return ModeSelection(indices=np.flatnonzero(keep),
                          excluded_effective_mass=effective[~keep].sum(axis=0))
 

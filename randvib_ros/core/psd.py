@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from randvib_ros.core.errors import InputError
+from randvib_ros.core.errors import InputError, show
 from randvib_ros.core.units import STANDARD_GRAVITY, g2_to_accel_psd
 
 OCTAVE_DB = 10 * np.log10(2.0)
@@ -15,7 +15,8 @@ OCTAVE_DB = 10 * np.log10(2.0)
 
 @dataclass(frozen=True)
 class PsdSpec:
-    """A one-sided acceleration PSD given by breakpoints, straight lines on log-log axes.
+    """
+    A one-sided acceleration PSD given by breakpoints, straight lines on log-log axes.
 
     Between breakpoints the level is a power law S(f) = S_k (f / f_k)^n_k (a constant
     dB/octave segment); outside the band it is zero.
@@ -28,6 +29,7 @@ class PsdSpec:
         Levels at the breakpoints [(m/s^2)^2/Hz], positive.
     name : str
         Label for reports.
+
     """
 
     freq_hz: np.ndarray
@@ -42,16 +44,18 @@ class PsdSpec:
                              f'{freq.size} frequencies and {level.size} levels')
         bad = ~np.isfinite(freq) | (freq <= 0)
         if bad.any():
-            raise InputError(f'psd frequency must be finite and positive [Hz], got {freq[bad][0]!r}')
+            raise InputError('psd frequency must be finite and positive [Hz], '
+                             f'got {show(freq[bad][0])}')
         if np.any(np.diff(freq) <= 0):
             k = int(np.flatnonzero(np.diff(freq) <= 0)[0])
             raise InputError('psd frequencies must increase strictly, got '
-                             f'{freq[k]!r} then {freq[k + 1]!r} Hz')
+                             f'{show(freq[k])} then {show(freq[k + 1])} Hz')
         bad = ~np.isfinite(level) | (level <= 0)
         if bad.any():
             k = int(np.flatnonzero(bad)[0])
-            raise InputError('psd level must be finite and positive on a log-log segment, got '
-                             f'{level[k] / STANDARD_GRAVITY**2!r} g^2/Hz at {freq[k]!r} Hz')
+            level_g2 = show(level[k] / STANDARD_GRAVITY**2)
+            raise InputError('psd level must be finite and positive on a log-log segment, '
+                             f'got {level_g2} g^2/Hz at {show(freq[k])} Hz')
         object.__setattr__(self, 'freq_hz', freq)
         object.__setattr__(self, 'level', level)
 
@@ -119,7 +123,7 @@ def preset_psd(name: str) -> PsdSpec:
         freq, level, label = _PRESETS_G2[name]
     except KeyError:
         raise InputError(f'psd preset must be one of {", ".join(PRESET_NAMES)}, '
-                         f'got {name!r}') from None
+                         f'got {show(name)}') from None
     return psd_from_g2(freq, level, label)
 
 
@@ -130,7 +134,7 @@ def parse_breakpoints(text: str, unit: str = 'g2') -> PsdSpec:
         freq, level = zip(*[(float(f), float(s)) for f, s in pairs])
     except ValueError:
         raise InputError("psd breakpoints must read 'F:S,F:S,...' (Hz:level), "
-                         f'got {text!r}') from None
+                         f'got {show(text)}') from None
     return make_psd(freq, level, unit, name=text)
 
 
@@ -140,4 +144,4 @@ def make_psd(freq_hz, level, unit: str, name: str) -> PsdSpec:
         return psd_from_g2(freq_hz, level, name)
     if unit == 'si':
         return PsdSpec(np.asarray(freq_hz, float), np.asarray(level, float), name)
-    raise InputError(f"psd unit must be 'g2' or 'si', got {unit!r}")
+    raise InputError(f"psd unit must be 'g2' or 'si', got {show(unit)}")

@@ -1,4 +1,5 @@
-"""Direct frequency response of the complete FE model: the NASTRAN-equivalent reference.
+"""
+Direct frequency response of the complete FE model: the NASTRAN-equivalent reference.
 
 The structure's full stiffness and mass matrices are extended by the component (a grid
 with mass m_c joined to the mounting DOF by a spring k_c = m_c (2 pi f_c)^2, absolute
@@ -24,12 +25,14 @@ from randvib_ros.core.truss import FeModel
 
 @dataclass(frozen=True)
 class DirectResponse:
-    """Direct FRF of structure + component for one component placement.
+    """
+    Direct FRF of structure + component for one component placement.
 
     Attributes
     ----------
     frequencies_hz : (n,) float
         Natural frequencies of the complete fixed-base model [Hz].
+
     """
 
     stiffness: np.ndarray
@@ -48,7 +51,8 @@ class DirectResponse:
         dynamic = (self.stiffness[None] - omega[:, None, None] ** 2 * self.mass[None]
                    + 1j * omega[:, None, None] * self.damping[None])
         # Relative displacement x solves Z x = -M_eff a; absolute acceleration = rigid - w^2 x.
-        x = np.linalg.solve(dynamic, np.broadcast_to(-self.load, (len(f), len(self.load)))[..., None])
+        rhs = np.broadcast_to(-self.load, (len(f), len(self.load)))[..., None]
+        x = np.linalg.solve(dynamic, rhs)
         accel = self.rigid[None, :] - omega[:, None] ** 2 * x[..., 0]
         return accel[:, self.component], accel[:, self.mount]
 
@@ -69,7 +73,8 @@ class DirectResponse:
 def direct_response(fe: FeModel, mount_dof: int, component_mass: float,
                     component_freq_hz: float, excitation: np.ndarray,
                     damping: Damping) -> DirectResponse:
-    """Assemble the complete model for a component on FE DOF `mount_dof`.
+    """
+    Assemble the complete model for a component on FE DOF `mount_dof`.
 
     Parameters
     ----------
@@ -85,6 +90,7 @@ def direct_response(fe: FeModel, mount_dof: int, component_mass: float,
         Unit direction of the base acceleration.
     damping : Damping
         Modal damping of the complete model.
+
     """
     free = np.flatnonzero(~fe.grounded)
     n = len(free)

@@ -1,4 +1,5 @@
-"""Modal transfer functions and their exact mean square over a PSD.
+"""
+Modal transfer functions and their exact mean square over a PSD.
 
 A response of a damped modal model to base acceleration is a rational function of frequency,
 
@@ -27,7 +28,8 @@ _GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(10)
 
 @dataclass(frozen=True)
 class ModalTransfer:
-    """A rational transfer function in modal form, possibly a batch of them.
+    """
+    A rational transfer function in modal form, possibly a batch of them.
 
     Attributes
     ----------
@@ -39,6 +41,7 @@ class ModalTransfer:
         Natural frequencies f_j [Hz].
     zeta : (..., J) float
         Modal damping ratios [-], each in (0, 1).
+
     """
 
     constant: np.ndarray
@@ -55,7 +58,8 @@ class ModalTransfer:
         return self.constant[..., None] + ((a + b * f + c * f**2) / denominator).sum(axis=-2)
 
     def pole_residue(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Partial fractions H(f) = h + sum_k r_k / (f - p_k): (h, poles, residues).
+        """
+        Partial fractions H(f) = h + sum_k r_k / (f - p_k): (h, poles, residues).
 
         Each mode contributes the poles p = f_j (+-sqrt(1 - zeta^2) + i zeta), all in the upper
         half plane, so that no pole of H or of conj(H) lies on the real axis.
@@ -74,7 +78,8 @@ class ModalTransfer:
 
 
 def integral_abs2(transfer: ModalTransfer, f_lo: float, f_hi: float) -> np.ndarray:
-    """Exact integral of |H(f)|^2 over [f_lo, f_hi] [Hz]: shape (...,).
+    """
+    Exact integral of |H(f)|^2 over [f_lo, f_hi] [Hz]: shape (...,).
 
     Notes
     -----
@@ -85,6 +90,7 @@ def integral_abs2(transfer: ModalTransfer, f_lo: float, f_hi: float) -> np.ndarr
 
     f - p_k stays in the lower half plane along the real axis, so the principal logarithm
     is continuous over the band.
+
     """
     h, poles, residues = transfer.pole_residue()
     logs = np.log((f_hi - poles) / (f_lo - poles))
@@ -98,7 +104,8 @@ def integral_abs2(transfer: ModalTransfer, f_lo: float, f_hi: float) -> np.ndarr
 
 
 def spectral_moment(transfer: ModalTransfer, psd: PsdSpec, order: int = 0) -> np.ndarray:
-    """Moment int f^order |H(f)|^2 S(f) df of the response over the PSD band.
+    """
+    Moment int f^order |H(f)|^2 S(f) df of the response over the PSD band.
 
     Parameters
     ----------
@@ -112,6 +119,7 @@ def spectral_moment(transfer: ModalTransfer, psd: PsdSpec, order: int = 0) -> np
     Returns
     -------
     (...,) float
+
     """
     batch_shape = transfer.constant.shape
     total = np.zeros(batch_shape)
@@ -133,23 +141,31 @@ def spectral_moment(transfer: ModalTransfer, psd: PsdSpec, order: int = 0) -> np
 
 
 def integrate_adaptive(func, edges: np.ndarray, rtol: float = QUADRATURE_RTOL,
-                       max_rounds: int = 60) -> float:
+                       max_panels: int = 20000) -> float:
     """Integrate a smooth vectorised `func` over consecutive panels `edges`.
 
     Each panel is integrated by 10-point Gauss-Legendre on the whole and on its two halves;
-    panels whose two estimates differ by more than their share of `rtol` are bisected, until
-    every panel passes (the halves' sum is kept, so the error is well below the estimate).
+    panels whose two estimates differ by more than their share of `rtol` (or than rounding
+    can resolve) are bisected, until every panel passes; the halves' sum is kept, so the
+    error is well below the estimate. At most `max_panels` panels are refined at once, which
+    bounds memory whatever the tolerance asked.
     """
     lo, hi = np.asarray(edges[:-1], float), np.asarray(edges[1:], float)
     span = hi[-1] - lo[0]
     whole = _gauss(func, lo, hi)
     accepted = 0.0
-    for _ in range(max_rounds):
+    rounding = 64 * np.finfo(float).eps
+    while True:
         mid = 0.5 * (lo + hi)
         left, right = _gauss(func, lo, mid), _gauss(func, mid, hi)
         halves = left + right
         scale = abs(accepted + halves.sum()) or 1.0
-        done = np.abs(halves - whole) <= rtol * scale * (hi - lo) / span
+        error = np.abs(halves - whole)
+        done = ((error <= rtol * scale * (hi - lo) / span)
+                | (error <= rounding * (np.abs(left) + np.abs(right)))
+                | (mid <= lo) | (mid >= hi))
+        if 2 * np.count_nonzero(~done) > max_panels:
+            done[:] = True                  # tolerance out of reach: keep the best estimate
         accepted += halves[done].sum()
         if done.all():
             return float(accepted)
@@ -157,7 +173,6 @@ def integrate_adaptive(func, edges: np.ndarray, rtol: float = QUADRATURE_RTOL,
         lo, mid, hi = lo[keep], mid[keep], hi[keep]
         whole = np.concatenate([left[keep], right[keep]])
         lo, hi = np.concatenate([lo, mid]), np.concatenate([mid, hi])
-    return float(accepted + whole.sum())
 
 
 def _gauss(func, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 import numpy as np
 
@@ -19,7 +19,8 @@ class SweepCancelled(Exception):
 
 @dataclass(frozen=True)
 class SweepGrid:
-    """sigma over a grid of f_c x mu for one placement.
+    """
+    sigma over a grid of f_c x mu for one placement.
 
     Attributes
     ----------
@@ -35,6 +36,7 @@ class SweepGrid:
         Miles' estimate on the bare mount PSD [m/s^2].
     modes_used : list of int
         1-based structure modes kept.
+
     """
 
     fc_hz: np.ndarray
@@ -60,7 +62,8 @@ def sweep_component(model: ModalModel, psd: PsdSpec, *, fc_hz: Sequence[float],
                     component_mass: Sequence[float] | None = None,
                     progress: Callable[[int, int], bool] | None = None,
                     **request) -> SweepGrid:
-    """Evaluate every (f_c, mu) pair of a grid.
+    """
+    Evaluate every (f_c, mu) pair of a grid.
 
     Parameters
     ----------
@@ -74,6 +77,7 @@ def sweep_component(model: ModalModel, psd: PsdSpec, *, fc_hz: Sequence[float],
         Called after each point; returning False cancels (raises `SweepCancelled`).
     **request
         node_id, direction, excitation, damping, modes, method.
+
     """
     fc = np.atleast_1d(np.asarray(fc_hz, dtype=float))
     require(fc.ndim == 1 and len(fc) > 0, 'fc_hz', 'hold at least one frequency', fc_hz)

@@ -7,12 +7,13 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from randvib_ros.core.errors import ModelError
+from randvib_ros.core.errors import ModelError, show
 
 
 @dataclass(frozen=True)
 class Truss:
-    """Pin-jointed bar structure in 2-D (planar) or 3-D (spatial).
+    """
+    Pin-jointed bar structure in 2-D (planar) or 3-D (spatial).
 
     Attributes
     ----------
@@ -32,6 +33,7 @@ class Truss:
         True where a translation is grounded (the interface to the primary structure).
     name : str
         Label for reports.
+
     """
 
     node_ids: np.ndarray
@@ -56,7 +58,8 @@ class Truss:
 
 @dataclass(frozen=True)
 class FeModel:
-    """Assembled finite-element matrices with their DOF map.
+    """
+    Assembled finite-element matrices with their DOF map.
 
     Attributes
     ----------
@@ -72,6 +75,7 @@ class FeModel:
         True for the DOFs fixed to the primary structure (the set r of the paper).
     name : str
         Label for reports.
+
     """
 
     stiffness: sp.csr_matrix
@@ -83,7 +87,8 @@ class FeModel:
 
 
 def assemble_truss(truss: Truss, lumped_mass: bool = True) -> FeModel:
-    """Assemble the stiffness and mass matrices of a truss.
+    """
+    Assemble the stiffness and mass matrices of a truss.
 
     Parameters
     ----------
@@ -102,12 +107,13 @@ def assemble_truss(truss: Truss, lumped_mass: bool = True) -> FeModel:
     -----
     A bar of axial stiffness E*A/L [N/m] with unit direction c contributes
     E*A/L * [[c c^T, -c c^T], [-c c^T, c c^T]].
+
     """
     n_nodes, n_dim = truss.coordinates.shape
     lengths = truss.member_lengths()
     if np.any(lengths <= 0):
         bad = int(np.flatnonzero(lengths <= 0)[0])
-        raise ModelError(f'member {bad} length must be positive, got {lengths[bad]!r}')
+        raise ModelError(f'member {bad} length must be positive, got {show(lengths[bad])}')
     cosines = (truss.coordinates[truss.members[:, 1]]
                - truss.coordinates[truss.members[:, 0]]) / lengths[:, None]
     axial = truss.youngs_modulus * truss.area / lengths
@@ -137,7 +143,8 @@ def assemble_truss(truss: Truss, lumped_mass: bool = True) -> FeModel:
 
 
 def paper_truss() -> Truss:
-    """Return the truss of the paper's Sec. III (reconstructed, see reference-truss.md).
+    """
+    Return the truss of the paper's Sec. III (reconstructed, see reference-truss.md).
 
     A planar 6 m x 1 m aluminium truss: E = 7e10 Pa, density 2700 kg/m^3, area 1e-3 m^2,
     24 bars (12 chords, 6 verticals at x = 1..6 m, 6 diagonals rising toward the tip),

@@ -145,8 +145,11 @@ def extract_fe_model(path: str, source: str, options: dict) -> tuple[ModalModel,
     """Read and solve an FE-matrix model; return the model (with provenance) and its header."""
     fe = fe_files.read_fe_model(path)
     cutoff = options['cutoff_hz']
-    extraction = extract_modes(fe, cutoff, options.get('max_modes'),
-                               output_nodes=options.get('nodes'), source=source)
+    try:
+        extraction = extract_modes(fe, cutoff, options.get('max_modes'),
+                                   output_nodes=options.get('nodes'), source=source)
+    except ModelError as exc:
+        raise ModelError(f'{exc} in {fe_files.manifest_path(path)}') from None
     header, units, files = fe_files.read_manifest(path)
     hashes = {os.path.basename(f): _sha256(f)
               for f in [fe_files.manifest_path(path), *files.values()]}

@@ -5,14 +5,15 @@ from __future__ import annotations
 import csv
 import os
 
-from randvib_ros.core.errors import InputError
+from randvib_ros.core.errors import InputError, show
 from randvib_ros.core.psd import PRESET_NAMES, PsdSpec, make_psd, parse_breakpoints, preset_psd
 
 DEFAULT_PSD = 'paper'
 
 
 def resolve_psd(spec: str, unit: str = 'g2') -> PsdSpec:
-    """A preset name, a CSV file path, or inline breakpoints 'F:S,F:S,...'.
+    """
+    A preset name, a CSV file path, or inline breakpoints 'F:S,F:S,...'.
 
     Levels of files and breakpoints are in `unit`: 'g2' [g^2/Hz] or 'si' [(m/s^2)^2/Hz].
     """
@@ -24,11 +25,12 @@ def resolve_psd(spec: str, unit: str = 'g2') -> PsdSpec:
     if os.path.exists(text):
         return read_psd_csv(text, unit)
     raise InputError(f'psd must be a preset ({", ".join(PRESET_NAMES)}), a CSV file or '
-                     f"breakpoints 'F:S,F:S', got {spec!r}")
+                     f"breakpoints 'F:S,F:S', got {show(spec)}")
 
 
 def read_psd_csv(path: str, unit: str = 'g2') -> PsdSpec:
-    """Read a two-column CSV of frequency [Hz] and level; a non-numeric header row is skipped.
+    """
+    Read a two-column CSV of frequency [Hz] and level; a non-numeric header row is skipped.
 
     Comment lines start with '#'.
     """
@@ -37,14 +39,14 @@ def read_psd_csv(path: str, unit: str = 'g2') -> PsdSpec:
         with open(path, newline='') as handle:
             rows = [r for r in csv.reader(handle) if r and not r[0].lstrip().startswith('#')]
     except OSError as exc:
-        raise InputError(f'psd file must be readable, got {path!r} ({exc.strerror})') from None
+        raise InputError(f'psd file must be readable, got {show(path)} ({exc.strerror})') from None
     for number, row in enumerate(rows, start=1):
         try:
             f, s = float(row[0]), float(row[1])
         except (ValueError, IndexError):
             if number == 1:
                 continue  # header
-            raise InputError(f'psd file rows must hold two numbers (Hz, level), got {row!r} '
+            raise InputError(f'psd file rows must hold two numbers (Hz, level), got {show(row)} '
                              f'in {path}') from None
         freq.append(f)
         level.append(s)

@@ -1,0 +1,175 @@
+"""evaluate_component: request validation, warnings, outputs and their consistency."""
+
+import math
+
+import numpy as np
+import pytest
+
+from randvib_ros.core.analysis import (
+    RandvibWarning,
+    default_output_grid,
+    evaluate_component,
+    transfers,
+)
+from randvib_ros.core.damping import Damping
+from randvib_ros.core.errors import InputError
+from randvib_ros.core.estimates import expected_peak_factor, miles_rms
+from randvib_ros.core.spectral import integrate_adaptive
+from randvib_ros.core.units import accel_to_g
+
+CASE_A = dict(node_id=8, direction='x', hard_mounted_frequency_hz=144.4, mass_ratio=0.001)
+
+
+def evaluate(truss, psd, **changes):
+    return evaluate_component(truss, psd, **{**CASE_A, **changes})
+
+
+@pytest.mark.parametrize('changes, message', [
+    (dict(mass_ratio=-0.01), r'mass_ratio must be in \(0, 1\] \[-\], got -0.01'),
+    (dict(mass_ratio=math.nan), r'mass_ratio must be in \(0, 1\] \[-\], got nan'),
+    (dict(mass_ratio=1.5), r'mass_ratio must be in \(0, 1\] \[-\], got 1.5'),
+    (dict(mass_ratio=math.inf), r'mass_ratio must be .* got inf'),
+    (dict(mass_ratio=None, component_mass=-2.0),
+     r'component_mass must be finite and positive \[kg\], got -2.0'),
+    (dict(mass_ratio=None, component_mass=math.nan), r'component_mass must be .* got nan'),
+    (dict(mass_ratio=None, component_mass=math.inf), r'component_mass must be .* got inf'),
+    (dict(mass_ratio=None, component_mass=100.0),
+     r'component_mass must be at most 1 x the structure mass \(71.51 kg\), got 100.0'),
+    (dict(mass_ratio=0.0), r'component_mass or mass_ratio must be given, exactly one of the '
+                           r'two greater than zero, got \{component_mass=None, mass_ratio=0.0\}'),
+    (dict(component_mass=1.0), r'exactly one of the two greater than zero'),
+    (dict(hard_mounted_frequency_hz=0.0),
+     r'hard_mounted_frequency must be finite and positive \[Hz\], got 0.0'),
+    (dict(hard_mounted_frequency_hz=-5.0), r'hard_mounted_frequency must be .* got -5.0'),
+    (dict(hard_mounted_frequency_hz=math.nan), r'hard_mounted_frequency must be .* got nan'),
+    (dict(hard_mounted_frequency_hz=math.inf), r'hard_mounted_frequency must be .* got inf'),
+    (dict(node_id=42), r'node_id must be a free node of the model \(2-13\), got 42'),
+    (dict(node_id=14), r'node_id must be a free node of the model \(2-13\), got 14'),
+    (dict(direction='z'), r"direction must be one of the free axes of node 8 \(xy\), got 'z'"),
+    (dict(direction='up'), r"direction must be one of 'x', 'y', 'z', got 'up'"),
+    (dict(excitation='z'), r"excitation_direction must be an axis the model has \(xy\), got 'z'"),
+    (dict(excitation='0,0,0'), r"excitation_direction must be a finite non-zero vector, got "
+                               r"'0,0,0'"),
+    (dict(excitation='sideways'), r'excitation_direction must be x, y, z, a combination'),
+    (dict(damping=0.0), r'damping_ratio must be in \(0, 1\), got 0.0'),
+    (dict(damping=1.2), r'damping_ratio must be in \(0, 1\), got 1.2'),
+    (dict(method='exact'), r"method must be one of modal, paper, got 'exact'"),
+    (dict(modes='lots'), r"modes must be 'all', 'auto' or 1-based mode numbers"),
+])
+def test_bad_requests_name_field_rule_and_value(truss, paper_psd, changes, message):
+    with pytest.raises(InputError, match=message):
+        evaluate(truss, paper_psd, **changes)
+
+
+def test_errors_are_one_line_value_errors(truss, paper_psd):
+    with pytest.raises(ValueError) as info:
+        evaluate(truss, paper_psd, mass_ratio=-1.0)
+    assert '\n' not in str(info.value)
+
+
+def test_fc_outside_band_warns_and_still_answers(truss, paper_psd):
+    with pytest.warns(RandvibWarning, match=r'hard_mounted_frequency 800 Hz lies outside the '
+                                            r'PSD band 1-500 Hz'):
+        load = evaluate(truss, paper_psd, hard_mounted_frequency_hz=800.0)
+    assert load.miles_sigma == 0.0 and load.sigma > 0
+    assert len(load.warnings) == 1
+
+
+def test_coarse_user_grid_warns(truss, paper_psd):
+    with pytest.warns(RandvibWarning, match='freq_hz spacing .* coarser than half its '
+                                            'half-power width'):
+        load = evaluate(truss, paper_psd, freq_hz=np.arange(1.0, 501.0, 5.0))
+    fine = evaluate(truss, paper_psd)
+    assert load.sigma == fine.sigma          # RMS never depends on the output grid
+
+
+def test_default_grid_is_48_per_octave(paper_psd):
+    grid = default_output_grid(paper_psd)
+    assert grid[0] == 1.0 and grid[-1] == pytest.approx(500.0)
+    assert np.log2(grid[1] / grid[0]) <= 1 / 48 + 1e-12
+    assert len(grid) == math.ceil(48 * math.log2(500)) + 1
+
+
+def test_mass_and_ratio_give_the_same_answer(truss, paper_psd):
+    by_ratio = evaluate(truss, paper_psd)
+    by_mass = evaluate(truss, paper_psd, mass_ratio=None, component_mass=0.001 * truss.total_mass)
+    assert by_mass.sigma == pytest.approx(by_ratio.sigma, rel=1e-14)
+    assert by_mass.case.component_mass == pytest.approx(0.07151, abs=1e-5)
+
+
+def test_sigma_is_the_integral_of_the_component_psd(truss, paper_psd):
+    load = evaluate(truss, paper_psd)
+    component, mount, bare = transfers(truss, load.case)
+    for transfer, sigma in ((component, load.sigma), (mount, load.interface_sigma),
+                            (bare, load.bare_sigma)):
+        numeric = integrate_adaptive(lambda f, h=transfer: np.abs(h(f)[0]) ** 2 * paper_psd(f),
+                                     np.unique(np.r_[1.0, 500.0, load.coupled_frequencies_hz[
+                                         load.coupled_frequencies_hz < 500]]), rtol=1e-11)
+        assert sigma == pytest.approx(math.sqrt(numeric), rel=1e-8)
+    # The returned PSD arrays are |H|^2 S on the grid.
+    np.testing.assert_allclose(load.component_psd,
+                               np.abs(component(load.freq_hz)[0]) ** 2 * load.input_psd)
+
+
+def test_eq26_interface_psd_dips_at_the_component_frequency(truss, paper_psd):
+    load = evaluate(truss, paper_psd, method='paper', mass_ratio=0.05)
+    k = np.argmin(np.abs(load.freq_hz - 144.4))
+    assert load.interface_psd[k] < 0.2 * load.bare_psd[k]
+
+
+def test_miles_uses_the_bare_mount_psd_at_fc(truss, paper_psd):
+    load = evaluate(truss, paper_psd)
+    _, _, bare = transfers(truss, load.case)
+    s_yc = abs(bare([144.4])[0, 0]) ** 2 * paper_psd(144.4)
+    assert load.miles_sigma == pytest.approx(miles_rms(144.4, s_yc, 10.0), rel=1e-14)
+    assert load.miles_ratio == pytest.approx(load.miles_sigma / load.sigma)
+
+
+def test_peaks(truss, paper_psd):
+    load = evaluate(truss, paper_psd)
+    assert load.peak_3sigma == pytest.approx(3 * load.sigma)
+    # A narrow-band response near the 141/148 Hz coupled pair crosses zero near that rate.
+    assert 100 < load.zero_crossing_rate_hz < 250
+    factor = expected_peak_factor(load.zero_crossing_rate_hz, 120.0)
+    assert load.expected_peak == pytest.approx(factor * load.sigma)
+    assert 4.0 < factor < 5.0      # sqrt(2 ln(nu T)) + gamma/sqrt(...) for nu T ~ 2e4
+    with pytest.raises(InputError, match=r'duration must be positive \[s\], got -1.0'):
+        expected_peak_factor(100.0, -1.0)
+
+
+def test_damping_table_equals_constant_when_flat(truss, paper_psd):
+    flat = Damping(np.array([1.0, 1000.0]), np.array([0.05, 0.05]))
+    assert evaluate(truss, paper_psd, damping=flat).sigma == pytest.approx(
+        evaluate(truss, paper_psd).sigma, rel=1e-14)
+    rising = Damping(np.array([10.0, 500.0]), np.array([0.02, 0.08]))
+    assert evaluate(truss, paper_psd, damping=rising).sigma != pytest.approx(
+        evaluate(truss, paper_psd).sigma, rel=1e-3)
+
+
+def test_uncorrelated_inputs_add_in_mean_square(truss, paper_psd):
+    both = evaluate(truss, paper_psd, excitation='xy')
+    x = evaluate(truss, paper_psd, excitation='x')
+    y = evaluate(truss, paper_psd, excitation='y')
+    assert both.sigma == pytest.approx(math.hypot(x.sigma, y.sigma), rel=1e-12)
+    assert both.case.excitation.shape == (2, 3)
+    assert evaluate(truss, paper_psd, excitation='xyz').sigma == pytest.approx(both.sigma)
+
+
+def test_direction_vector_is_normalised(truss, paper_psd):
+    diagonal = evaluate(truss, paper_psd, excitation='1,1,0')
+    again = evaluate(truss, paper_psd, excitation=[3.0, 3.0, 0.0])
+    assert diagonal.sigma == pytest.approx(again.sigma, rel=1e-14)
+    np.testing.assert_allclose(diagonal.case.excitation, [[2**-0.5, 2**-0.5, 0.0]])
+
+
+def test_component_across_the_excitation_is_low(truss, paper_psd):
+    along = evaluate(truss, paper_psd, excitation='x', direction='x')
+    across = evaluate(truss, paper_psd, excitation='y', direction='x')
+    assert accel_to_g(across.sigma) < 0.2 * accel_to_g(along.sigma)
+
+
+def test_case_a_coupled_frequencies_split_around_mode_3(truss, paper_psd):
+    load = evaluate(truss, paper_psd)
+    assert len(load.coupled_frequencies_hz) == 25
+    pair = load.coupled_frequencies_hz[2:4]
+    assert pair[0] < 144.4 < pair[1] and pair[1] - pair[0] < 10

@@ -1,0 +1,86 @@
+"""Exact mean square of modal transfer functions against quadrature and closed forms."""
+
+from hypothesis import given, seed, settings
+from hypothesis import strategies as st
+import numpy as np
+import pytest
+
+from randvib_ros.core.psd import psd_from_g2
+from randvib_ros.core.spectral import (
+    ModalTransfer,
+    integral_abs2,
+    integrate_adaptive,
+    spectral_moment,
+)
+
+
+def sdof_transmissibility(fn, zeta):
+    return ModalTransfer(np.array(0j), np.array([[fn**2, 2j * zeta * fn, 0]]), np.array([fn]),
+                         np.array([zeta]))
+
+
+def test_white_noise_sdof_closed_form():
+    # int_0^inf |T|^2 df = pi f_n (1 + 4 zeta^2) / (4 zeta); the tail above 1e7 f_n is
+    # 4 zeta^2 f_n^2 / f_hi, below 1e-9 relative here.
+    fn, zeta = 100.0, 0.05
+    exact = np.pi * fn * (1 + 4 * zeta**2) / (4 * zeta)
+    got = integral_abs2(sdof_transmissibility(fn, zeta), 0.0, 1e7 * fn)
+    assert got == pytest.approx(exact, rel=1e-8)
+
+
+def test_pole_residue_form_equals_modal_form():
+    rng = np.random.default_rng(1)
+    transfer = ModalTransfer(np.array(0.3 + 0.1j), rng.normal(size=(5, 3)) + 0j,
+                             np.sort(rng.uniform(10, 400, 5)), rng.uniform(0.01, 0.2, 5))
+    h, poles, residues = transfer.pole_residue()
+    f = np.linspace(1, 800, 97)
+    partial = h + (residues[:, None] / (f - poles[:, None])).sum(axis=0)
+    np.testing.assert_allclose(partial, transfer(f), rtol=1e-11)
+
+
+@seed(20261213)
+@settings(max_examples=60, deadline=None)
+@given(n_modes=st.integers(1, 6), zeta=st.floats(0.005, 0.3), data=st.data())
+def test_closed_form_matches_adaptive_quadrature(n_modes, zeta, data):
+    values = st.floats(-10, 10, allow_nan=False)
+    freq = np.sort(np.array(data.draw(st.lists(st.floats(2.0, 900.0), min_size=n_modes,
+                                               max_size=n_modes))))
+    coeffs = np.array(data.draw(st.lists(values, min_size=3 * n_modes, max_size=3 * n_modes)))
+    numerators = coeffs.reshape(n_modes, 3) * np.array([freq**2, freq, np.ones(n_modes)]).T
+    transfer = ModalTransfer(np.array(complex(data.draw(values))), numerators + 0j, freq,
+                             np.full(n_modes, zeta))
+    f_lo, f_hi = 1.0, 1000.0
+    edges = np.unique(np.r_[f_lo, f_hi, freq * (1 - zeta), freq, freq * (1 + zeta)])
+    edges = edges[(edges >= f_lo) & (edges <= f_hi)]
+    numeric = integrate_adaptive(lambda f: np.abs(transfer(f)) ** 2, edges, rtol=1e-12)
+    assert integral_abs2(transfer, f_lo, f_hi) == pytest.approx(numeric, rel=1e-8, abs=1e-9)
+
+
+def test_nearly_coincident_poles_stay_accurate():
+    # A light component tuned to a mode gives two close poles with large, opposite residues.
+    split = 1e-4
+    transfer = ModalTransfer(np.array(0j), np.array([[0, 0, 1e3], [0, 0, -1e3]]) + 0j,
+                             np.array([100.0, 100.0 * (1 + split)]), np.array([0.05, 0.05]))
+    numeric = integrate_adaptive(lambda f: np.abs(transfer(f)) ** 2,
+                                 np.array([1.0, 90, 100, 110, 500]), rtol=1e-13)
+    assert integral_abs2(transfer, 1.0, 500.0) == pytest.approx(numeric, rel=1e-7)
+
+
+def test_sloped_segments_use_quadrature_and_agree_with_a_fine_grid():
+    psd = psd_from_g2([20, 50, 800, 2000], [0.026, 0.16, 0.16, 0.026])
+    transfer = sdof_transmissibility(300.0, 0.05)
+    f = np.geomspace(20, 2000, 400001)
+    grid = np.trapezoid(np.abs(transfer(f)) ** 2 * psd(f), f)
+    assert spectral_moment(transfer, psd) == pytest.approx(grid, rel=1e-7)
+    # Second moment: the zero-crossing rate of a narrow-band response is near f_n.
+    rate = np.sqrt(spectral_moment(transfer, psd, 2) / spectral_moment(transfer, psd))
+    assert 250 < rate < 500
+
+
+def test_batched_transfers_integrate_element_wise():
+    a = sdof_transmissibility(100.0, 0.05)
+    b = sdof_transmissibility(200.0, 0.02)
+    batch = ModalTransfer(np.array([0j, 0j]), np.stack([a.numerators, b.numerators]),
+                          np.stack([a.freq_hz, b.freq_hz]), np.stack([a.zeta, b.zeta]))
+    np.testing.assert_allclose(integral_abs2(batch, 1, 500),
+                               [integral_abs2(a, 1, 500), integral_abs2(b, 1, 500)], rtol=1e-14)
