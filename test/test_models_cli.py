@@ -1,0 +1,72 @@
+"""`randvib model export|info` and `randvib modes|evaluate --model FILE`."""
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+from randvib_ros.cli import main
+from randvib_ros.io import fe_files, models
+from randvib_ros.io.models import DEFAULT_MODEL, load_fe_model, load_model
+
+SHARED_OP2 = os.path.join(os.path.dirname(__file__), '..', '..', 'shared', 'models',
+                          'nx_rod_tipmass_sol103', 'pn_mwe_s-solution_1.op2')
+
+
+@pytest.fixture(autouse=True)
+def private_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv(models.CACHE_ENV, str(tmp_path / 'cache'))
+    load_model.cache_clear()
+    yield
+    load_model.cache_clear()
+
+
+def _json(capsys, argv):
+    assert main(argv) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def test_export_op2_then_info_and_evaluate_from_the_file(tmp_path, capsys):
+    out = tmp_path / 'rod.npz'
+    written = _json(capsys, ['model', 'export', SHARED_OP2, '-o', str(out), '--json'])
+    assert written['mode_count'] == 3 and written['dof_count'] == 15
+    info = _json(capsys, ['model', 'info', str(out), '--json'])
+    assert info['source_units']['system'] == 'MN-MM'
+    assert info['provenance']['exported_from'] == SHARED_OP2
+    assert info['modes'][2]['effective_mass_kg']['x'] == pytest.approx(5.0563027, rel=1e-7)
+    assert info['completeness']['fraction'][0] == pytest.approx(5.0563027 / 5.0766517, rel=1e-6)
+    direct = _json(capsys, ['evaluate', '--model', SHARED_OP2, '--node', '3', '--direction',
+                            'x', '--fc', '900', '--mass', '0.5', '--psd', 'gevs-qual', '--json'])
+    from_file = _json(capsys, ['evaluate', '--model', str(out), '--node', '3', '--direction',
+                               'x', '--fc', '900', '--mass', '0.5', '--psd', 'gevs-qual',
+                               '--json'])
+    assert from_file['sigma_g'] == direct['sigma_g']
+    assert 10 < direct['sigma_g'] < 200
+
+
+def test_info_prints_table_1_of_an_fe_folder(tmp_path, capsys):
+    fe_files.write_fe_model(load_fe_model(DEFAULT_MODEL), tmp_path / 'fe', 'mtx')
+    assert main(['model', 'info', str(tmp_path / 'fe')]) == 0
+    text = capsys.readouterr().out
+    assert 'source units: N-M' in text and 'method: dense eigh, cutoff 750 Hz' in text
+    assert 'effective mass captured: x 98.1 %, y 99.8 %' in text
+    assert '   3          144.46       77.39        0.63' in text
+
+
+def test_export_options_and_modes_from_the_file(tmp_path, capsys):
+    fe_files.write_fe_model(load_fe_model(DEFAULT_MODEL), tmp_path / 'fe', 'npz')
+    out = tmp_path / 'exported'
+    assert main(['model', 'export', str(tmp_path / 'fe'), '-o', str(out), '--cutoff', 'inf',
+                 '--nodes', '8,11']) == 0
+    assert 'wrote' in capsys.readouterr().out
+    data = _json(capsys, ['modes', '--model', str(out) + '.npz', '--json'])
+    reference = _json(capsys, ['modes', '--json'])
+    assert len(data['modes']) == 24
+    np.testing.assert_allclose([m['frequency_hz'] for m in data['modes']],
+                               [m['frequency_hz'] for m in reference['modes']], rtol=1e-9)
+
+
+def test_builtin_sources_take_no_extraction_options(capsys):
+    assert main(['model', 'info', DEFAULT_MODEL, '--cutoff', '100']) == 2
+    assert 'apply to file sources' in capsys.readouterr().err
