@@ -1,0 +1,127 @@
+"""The `randvib` command: JSON keys other tools rely on, exit codes, one-line errors."""
+
+import json
+from pathlib import Path
+import subprocess
+import sys
+
+import pytest
+
+from randvib_ros import __version__
+
+RANDVIB = [sys.executable, '-m', 'randvib_ros.cli']
+
+
+def run(*args, check=True):
+    result = subprocess.run([*RANDVIB, *args], capture_output=True, text=True, timeout=120)
+    if check:
+        assert result.returncode == 0, result.stderr
+    return result
+
+
+def test_console_script_is_installed():
+    script = Path(sys.executable).parent / 'randvib'
+    result = subprocess.run([str(script), '--version'], capture_output=True, text=True)
+    assert result.returncode == 0 and result.stdout.strip() == f'randvib {__version__}'
+
+
+def test_modes_json_is_table_1():
+    data = json.loads(run('modes', '--json').stdout)
+    assert data['model'] == 'builtin:paper_truss'
+    assert data['total_mass_kg'] == pytest.approx(71.51, abs=0.005)
+    mode_3 = data['modes'][2]
+    assert mode_3['frequency_hz'] == pytest.approx(144.4, rel=1e-3)
+    assert mode_3['effective_mass_percent']['x'] == pytest.approx(77.39, abs=0.05)
+    assert len(data['modes']) == 24
+
+
+def test_modes_text_lists_every_mode():
+    lines = run('modes').stdout.splitlines()
+    assert lines[0].startswith('paper truss') and '24 modes' in lines[0]
+    assert any(line.split()[:2] == ['3', '144.46'] for line in lines)
+
+
+def test_evaluate_json_keys_and_values():
+    data = json.loads(run('evaluate', '--node', '8', '--direction', 'x', '--fc', '144.4',
+                          '--mu', '0.001', '--json').stdout)
+    for key in ('sigma_g', 'miles_sigma_g', 'interface_sigma_g', 'bare_sigma_g', 'modes_used',
+                'coupled_frequencies_hz', 'frequency_hz', 'interface_psd_g2_per_hz',
+                'component_psd_g2_per_hz', 'peak_3sigma_g', 'miles_ratio'):
+        assert key in data
+    assert data['sigma_g'] == pytest.approx(55.43, abs=0.01)
+    assert data['modes_used'] == list(range(1, 25))
+    assert len(data['coupled_frequencies_hz']) == 25
+    assert data['coupled_frequencies_hz'] == sorted(data['coupled_frequencies_hz'])
+    assert len(data['frequency_hz']) == len(data['interface_psd_g2_per_hz'])
+    assert data['miles_ratio'] == pytest.approx(data['miles_sigma_g'] / data['sigma_g'])
+
+
+def test_evaluate_options_paper_method_and_mode_list():
+    data = json.loads(run('evaluate', '--node', '8', '--fc', '144.4', '--mu', '0.001',
+                          '--modes', '2,3,7-9', '--method', 'paper', '--json').stdout)
+    assert data['modes_used'] == [2, 3, 7, 8, 9]
+    assert data['sigma_g'] == pytest.approx(55.73, rel=0.015)
+    assert len(data['coupled_frequencies_hz']) == 6
+
+
+def test_evaluate_mass_in_kg_and_other_psd():
+    data = json.loads(run('evaluate', '--node', '11', '--direction', 'y', '--excitation', 'y',
+                          '--fc', '91.9', '--mass', '0.715', '--psd', 'gevs-qual',
+                          '--json').stdout)
+    assert data['mass_ratio'] == pytest.approx(0.01, rel=1e-3)
+    assert data['frequency_hz'][0] == 20.0
+
+
+def test_evaluate_text_output():
+    out = run('evaluate', '--node', '8', '--fc', '144.4', '--mu', '0.001').stdout
+    assert 'sigma' in out and '55.425 g' in out and 'Miles' in out
+
+
+def test_sweep_json():
+    data = json.loads(run('sweep', '--node', '8', '--fc', '100:200:5', '--mu', '0.001,0.01',
+                          '--json').stdout)
+    assert data['fc_hz'][0] == pytest.approx(100) and data['fc_hz'][-1] == pytest.approx(200)
+    assert len(data['sigma_g']) == 2 and len(data['sigma_g'][0]) == 5
+    assert data['mu'] == [0.001, 0.01]
+    for row, env, at in zip(data['sigma_g'], data['envelope_sigma_g'], data['envelope_fc_hz']):
+        assert env == max(row) and at == data['fc_hz'][row.index(env)]
+
+
+def test_validate_passes():
+    result = run('validate')
+    assert result.stdout.strip().endswith('all checks pass')
+
+
+@pytest.mark.parametrize('args, message', [
+    (['evaluate', '--node', '8', '--fc', '144.4', '--mu', '-1'],
+     'randvib: error: mass_ratio must be in (0, 1] [-], got -1.0'),
+    (['evaluate', '--node', '8', '--fc', '0', '--mu', '0.01'],
+     'randvib: error: hard_mounted_frequency must be finite and positive [Hz], got 0.0'),
+    (['evaluate', '--node', '99', '--fc', '100', '--mu', '0.01'],
+     'randvib: error: node_id must be a free node of the model (2-13), got 99'),
+    (['evaluate', '--node', '8', '--fc', '100', '--mass', 'nan'],
+     'randvib: error: component_mass must be finite and positive [kg], got nan'),
+    (['evaluate', '--node', '8', '--fc', '100', '--mu', '0.01', '--psd', '10:0.1,5:0.1'],
+     'randvib: error: psd frequencies must increase strictly, got 10.0 then 5.0 Hz'),
+    (['evaluate', '--node', '8', '--fc', '100', '--mu', '0.01', '--damping', 'high'],
+     "randvib: error: damping must be a ratio or a table F:Z,F:Z, got 'high'"),
+    (['evaluate', '--node', '8', '--fc', '100', '--mu', '0.01', '--model', 'builtin:bridge'],
+     'randvib: error: model'),
+    (['sweep', '--node', '8', '--fc', '1:2:x', '--mu', '0.01'],
+     "randvib: error: fc must be numbers 'a,b,c' or 'START:STOP:N', got '1:2:x'"),
+    (['evaluate', '--node', '8', '--fc', '100'],
+     'randvib evaluate: error: one of the arguments --mass --mu is required'),
+])
+def test_bad_input_exits_2_with_one_line(args, message):
+    result = run(*args, check=False)
+    assert result.returncode == 2
+    assert result.stdout == ''
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert result.stderr.startswith(message)
+
+
+def test_out_of_band_fc_warns_on_stderr_and_succeeds():
+    result = run('evaluate', '--node', '8', '--fc', '700', '--mu', '0.01', '--json')
+    assert 'randvib: warning: hard_mounted_frequency 700 Hz lies outside the PSD band' in \
+        result.stderr
+    assert json.loads(result.stdout)['warnings']
