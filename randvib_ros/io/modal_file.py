@@ -89,7 +89,7 @@ def content_hash(arrays: dict) -> str:
             continue
         value = np.ascontiguousarray(arrays[name])
         digest.update(f'{name}:{value.dtype.str}:{value.shape}\n'.encode())
-        digest.update(value.tobytes())
+        digest.update(memoryview(value.reshape(-1)).cast('B'))
     return digest.hexdigest()
 
 
@@ -168,17 +168,18 @@ def read_modal_header(path) -> dict:
     return _open(path)[0]
 
 
-def read_modal_file(path, source: str | None = None) -> ModalModel:
+def read_modal_file(path, source: str | None = None, verify_hash: bool = True) -> ModalModel:
     """
     Load and validate a native modal file; raise `ModelError` naming what is wrong.
 
     The returned model's `provenance` holds the header (less the arrays) and its `source`
-    is `source` (default: the path).
+    is `source` (default: the path). `verify_hash` False skips recomputing the SHA-256 (for
+    the package's own cache files: the archive's CRC-32 still catches damaged bytes).
     """
     header, arrays = _open(path)
     name = os.path.basename(os.fspath(path))
     _check_arrays(arrays, name)
-    digest = content_hash(arrays)
+    digest = content_hash(arrays) if verify_hash else header.get('content_sha256')
     if digest != header.get('content_sha256'):
         raise ModelError(f'content_sha256 must match the arrays of {name}, got '
                          f'{str(header.get("content_sha256"))[:12]}... for arrays hashing to '
@@ -288,9 +289,11 @@ def _check_arrays(arrays: dict, name: str) -> None:
     if np.any((axes < 0) | (axes > 2)):
         raise ModelError(f'dof_axes must be 0, 1 or 2 (x, y, z), got {int(axes.max())} in {name}')
     keys = arrays['dof_node_ids'].astype(np.int64) * 3 + axes
-    if len(np.unique(keys)) != n_dof:
-        raise ModelError(f'each (node, axis) must appear once in the rows of shapes, got '
-                         f'{n_dof - len(np.unique(keys))} repeated in {name}')
+    if not np.all(np.diff(keys) > 0):               # sorted rows (the usual case) are unique
+        repeated = n_dof - len(np.unique(keys))
+        if repeated:
+            raise ModelError(f'each (node, axis) must appear once in the rows of shapes, got '
+                             f'{repeated} repeated in {name}')
     rigid = arrays['rigid_body_mass']
     if np.any(rigid < 0) or not np.any(rigid > 0):
         raise ModelError(f'rigid_body_mass must be non-negative with a positive axis, got '

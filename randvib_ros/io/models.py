@@ -178,7 +178,7 @@ def _load_fe_modes(path: str, source: str, options: dict) -> ModalModel:
     cached = cache_path(path, _jsonable(options))
     if os.path.isfile(cached):
         try:
-            model = modal_file.read_modal_file(cached, source=source)
+            model = modal_file.read_modal_file(cached, source=source, verify_hash=False)
         except ModelError as exc:
             warnings.warn(f'cached modal file ignored and rebuilt: {exc}', stacklevel=3)
         else:
