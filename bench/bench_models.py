@@ -160,7 +160,8 @@ def main(argv=None) -> int:
 def _print_row(row) -> None:
     g, e, c = row['generate'], row['extract'], row['cached']
     if 'failed' in e or 'failed' in g or 'failed' in c:
-        print(f'{row["target_dof"]:>9}: failed: {g.get("failed") or e.get("failed") or c.get("failed")}')
+        reason = g.get('failed') or e.get('failed') or c.get('failed')
+        print(f'{row["target_dof"]:>9}: failed: {reason}')
         return
     print(f'{g["dof"]:>9} DOF {tuple(g["dims"])}: extraction {e["seconds"]:8.2f} s, peak '
           f'{e["peak_rss_gib"]:6.2f} GiB ({e["modes"]} modes, {e["f1_hz"]:.3g}-{e["f50_hz"]:.3g}'
