@@ -15,6 +15,7 @@ setup(
         ('share/ament_index/resource_index/packages', [f'resource/{package_name}']),
         (f'share/{package_name}', ['package.xml']),
         (f'share/{package_name}/config', glob('config/*.yaml')),
+        (f'share/{package_name}/launch', glob('launch/*.yaml')),
     ],
     install_requires=['numpy>=2.0', 'scipy>=1.13', 'matplotlib>=3.9'],
     python_requires='>=3.11',
@@ -26,6 +27,7 @@ setup(
     entry_points={
         'console_scripts': [
             'randvib = randvib_ros.cli:main',
+            'randvib_node = randvib_ros.node.server:main',
         ],
     },
 )

@@ -1,0 +1,188 @@
+"""
+ROS messages <-> core calls: pure functions, no rclpy, shared by the node and the log tools.
+
+A request becomes the keyword arguments of a core call (`request_to_kwargs`,
+`goal_to_kwargs`) and a core result becomes a message (`response_from_load`,
+`sweep_result_from_grid`, `model_info_from_model`). Messages carry accelerations in [g] and
+PSDs in [g^2/Hz]; the core works in SI.
+"""
+
+from __future__ import annotations
+
+import array
+
+import numpy as np
+from randvib_interfaces.action import Sweep
+from randvib_interfaces.msg import ModelInfo, SweepResult
+from randvib_interfaces.srv import EvaluateComponent
+
+from randvib_ros.core.analysis import ComponentLoad
+from randvib_ros.core.modal import ModalModel
+from randvib_ros.core.sweep import SweepGrid
+from randvib_ros.core.units import accel_psd_to_g2, accel_to_g
+from randvib_ros.io.modal_file import content_hash
+from randvib_ros.node.settings import NodeSettings
+
+
+def float_array(values) -> array.array:
+    """A float64[] field value from any array-like (fast path for the message setters)."""
+    out = array.array('d')
+    out.frombytes(np.ascontiguousarray(values, dtype=np.float64).tobytes())
+    return out
+
+
+def uint_array(values) -> array.array:
+    """A uint32[] field value from a sequence of non-negative integers."""
+    return array.array('I', [int(v) for v in values])
+
+
+def _overrides(damping_ratio: float, modes: str, method: str, defaults: NodeSettings) -> dict:
+    """Request overrides, where zero or empty means the node's parameter."""
+    return {
+        'damping': damping_ratio if damping_ratio != 0 else defaults.damping_ratio,
+        'modes': modes if modes.strip() else defaults.modes,
+        'method': method.strip() if method.strip() else defaults.method,
+    }
+
+
+def request_to_kwargs(request: EvaluateComponent.Request, defaults: NodeSettings) -> dict:
+    """
+    Keyword arguments of `evaluate_component` (besides model and psd) for a request.
+
+    Zero `component_mass` [kg] or `mass_ratio` [-] means absent; zero `damping_ratio` and
+    empty `modes` or `method` take the node's parameters in `defaults`.
+    """
+    return {
+        'node_id': request.node_id,
+        'direction': request.direction,
+        'excitation': request.excitation_direction,
+        'hard_mounted_frequency_hz': request.hard_mounted_frequency,
+        'component_mass': request.component_mass,
+        'mass_ratio': request.mass_ratio,
+        **_overrides(request.damping_ratio, request.modes, request.method, defaults),
+    }
+
+
+def response_from_load(load: ComponentLoad) -> EvaluateComponent.Response:
+    """The service response for a successful evaluation: [g], [g^2/Hz], [Hz], [kg]."""
+    return EvaluateComponent.Response(
+        success=True,
+        message='',
+        sigma_g=float(accel_to_g(load.sigma)),
+        peak_g=float(accel_to_g(load.peak_3sigma)),
+        miles_sigma_g=float(accel_to_g(load.miles_sigma)),
+        miles_ratio=float(load.miles_ratio),
+        interface_sigma_g=float(accel_to_g(load.interface_sigma)),
+        bare_sigma_g=float(accel_to_g(load.bare_sigma)),
+        component_mass_used=float(load.case.component_mass),
+        mass_ratio_used=float(load.case.mass_ratio),
+        frequency_hz=float_array(load.freq_hz),
+        interface_psd=float_array(accel_psd_to_g2(load.interface_psd)),
+        component_psd=float_array(accel_psd_to_g2(load.component_psd)),
+        modes_used=uint_array(load.modes_used),
+        coupled_frequencies_hz=float_array(load.coupled_frequencies_hz),
+        warnings=list(load.warnings),
+    )
+
+
+def response_from_error(message: str) -> EvaluateComponent.Response:
+    """The service response for a refused request: `success` false and the one-line reason."""
+    return EvaluateComponent.Response(success=False, message=message)
+
+
+def goal_to_kwargs(goal: Sweep.Goal, defaults: NodeSettings) -> dict:
+    """Keyword arguments of `sweep_component` (besides model, psd and progress) for a goal."""
+    return {
+        'fc_hz': np.asarray(goal.fc_hz, dtype=float),
+        'mu': np.asarray(goal.mu, dtype=float),
+        'node_id': goal.node_id,
+        'direction': goal.direction,
+        'excitation': goal.excitation_direction,
+        **_overrides(goal.damping_ratio, goal.modes, goal.method, defaults),
+    }
+
+
+def sweep_result_from_grid(grid: SweepGrid, goal: Sweep.Goal, kwargs: dict, model_source: str,
+                           stamp=None) -> SweepResult:
+    """
+    The `SweepResult` of a finished sweep: sigma [g] row-major (n_mu, n_fc), envelope.
+
+    `kwargs` are the `goal_to_kwargs` the sweep ran with (they give the damping and method
+    used); `stamp` is a builtin_interfaces/Time (default zero).
+    """
+    result = SweepResult(
+        model_source=model_source,
+        node_id=goal.node_id,
+        direction=goal.direction,
+        excitation_direction=goal.excitation_direction,
+        damping_ratio=float(kwargs['damping']),
+        method=kwargs['method'],
+        modes_used=uint_array(grid.modes_used),
+        fc_hz=float_array(grid.fc_hz),
+        mu=float_array(grid.mu),
+        component_mass=float_array(grid.component_mass),
+        sigma_g=float_array(accel_to_g(grid.sigma).ravel()),
+        miles_sigma_g=float_array(accel_to_g(grid.miles_sigma).ravel()),
+        envelope_sigma_g=float_array(accel_to_g(grid.envelope_sigma)),
+        envelope_fc_hz=float_array(grid.envelope_fc_hz),
+    )
+    if stamp is not None:
+        result.stamp = stamp
+    return result
+
+
+def model_hash(model: ModalModel) -> str:
+    """
+    SHA-256 (hex) of the modal data, the `content_sha256` a native modal file would record.
+
+    Same arrays, dtypes and order as `randvib_ros.io.modal_file.write_modal_file`, so the
+    hash a node publishes matches the file the model came from or would be written to.
+    """
+    arrays = {
+        'frequencies_hz': np.asarray(model.frequencies_hz, dtype=np.float64),
+        'shapes': np.asarray(model.shapes, dtype=np.float64),
+        'dof_node_ids': np.asarray(model.dof_node_ids, dtype=np.int64),
+        'dof_axes': np.asarray(model.dof_axes, dtype=np.int8),
+        'participation': np.asarray(model.participation, dtype=np.float64),
+        'rigid_body_mass': np.asarray(model.rigid_body_mass, dtype=np.float64),
+    }
+    if model.damping_ratio is not None:
+        arrays['damping_ratio'] = np.asarray(model.damping_ratio, dtype=np.float64)
+    return content_hash(arrays)
+
+
+def model_info_from_model(model: ModalModel) -> ModelInfo:
+    """The `ModelInfo` message of a loaded model: frequencies [Hz], effective masses [kg]."""
+    effective = model.effective_mass
+    return ModelInfo(
+        source=model.source,
+        name=model.name,
+        model_hash=model_hash(model),
+        total_mass=float(model.total_mass),
+        mode_count=model.mode_count,
+        frequencies_hz=float_array(model.frequencies_hz),
+        effective_mass_x=float_array(effective[:, 0]),
+        effective_mass_y=float_array(effective[:, 1]),
+        effective_mass_z=float_array(effective[:, 2]),
+        node_ids=array.array('i', [int(n) for n in model.node_ids]),
+    )
+
+
+def message_to_dict(message) -> dict:
+    """Any generated ROS message as plain Python (lists, floats, ints, str), field order kept."""
+    out = {}
+    for name in message.get_fields_and_field_types():
+        out[name] = _plain(getattr(message, name))
+    return out
+
+
+def _plain(value):
+    if hasattr(value, 'get_fields_and_field_types'):
+        return message_to_dict(value)
+    if isinstance(value, (array.array, list, tuple, np.ndarray)):
+        return [_plain(v) for v in value]
+    if isinstance(value, (bytes, bytearray)):
+        return list(value)
+    if isinstance(value, np.generic):
+        return value.item()
+    return value

@@ -1,0 +1,310 @@
+"""
+The `randvib` node: the evaluate service, the sweep action and the latched result topics.
+
+Run it with the `randvib_node` entry point or ``python -m randvib_ros.node.server``, with
+``--ros-args`` as for any ROS node (``-r __ns:=/truss_a``, ``-p psd:=gevs-qual``,
+``--params-file config/randvib.yaml``).
+
+Names (under the node's namespace and name, `/randvib/` by default):
+
+- service ``~/evaluate_component`` (randvib_interfaces/srv/EvaluateComponent);
+- action ``~/sweep`` (randvib_interfaces/action/Sweep): feedback = fraction done, cancel
+  honoured between chunks of the sweep, one sweep at a time (later goals wait their turn);
+- topics ``~/sweep_results`` (randvib_interfaces/msg/SweepResult, every finished sweep) and
+  ``~/model_info`` (randvib_interfaces/msg/ModelInfo), both transient-local, depth 1.
+
+The evaluate service and the action live in separate callback groups on a multi-threaded
+executor, so evaluations are answered while a sweep runs.
+"""
+
+from __future__ import annotations
+
+import collections
+import os
+import sys
+import threading
+import time
+import warnings
+
+from randvib_interfaces.action import Sweep
+from randvib_interfaces.msg import ModelInfo, SweepResult
+from randvib_interfaces.srv import EvaluateComponent
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
+import rclpy
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from randvib_ros.core.analysis import RandvibWarning, evaluate_component
+from randvib_ros.core.errors import RandvibError
+from randvib_ros.core.sweep import SweepCancelled, sweep_component
+from randvib_ros.node.convert import (
+    goal_to_kwargs,
+    model_info_from_model,
+    request_to_kwargs,
+    response_from_error,
+    response_from_load,
+    sweep_result_from_grid,
+)
+from randvib_ros.node.settings import PARAMETERS, NodeSettings, settings_from_parameters
+
+NODE_NAME = 'randvib'
+"""Default node name: the node's names resolve under /randvib/ (or /<namespace>/randvib/)."""
+
+FEEDBACK_PERIOD_S = 0.05
+"""Shortest interval between two sweep feedback messages [s] (first and last always sent)."""
+
+SHUTDOWN_POLL_S = 0.2
+"""How often the node checks that its context is still valid [s] (see `_wake_on_shutdown`)."""
+
+EXIT_BAD_PARAMETERS = 2
+
+
+def latched_qos() -> QoSProfile:
+    """Transient-local, reliable, depth 1: a late subscriber gets the last message."""
+    return QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def _descriptor(spec) -> ParameterDescriptor:
+    number = isinstance(spec.default, float)
+    descriptor = ParameterDescriptor(
+        name=spec.name,
+        type=ParameterType.PARAMETER_DOUBLE if number else ParameterType.PARAMETER_STRING,
+        description=spec.description,
+        additional_constraints=spec.constraints)
+    if spec.range is not None:
+        descriptor.floating_point_range = [
+            FloatingPointRange(from_value=spec.range[0], to_value=spec.range[1], step=0.0)]
+    return descriptor
+
+
+class RandvibNode(Node):
+    """
+    Random-vibration loads of components on one secondary structure, over ROS 2.
+
+    Raises `RandvibError` at construction when the parameters it starts with are invalid.
+    """
+
+    def __init__(self, node_name: str = NODE_NAME, **kwargs):
+        super().__init__(node_name, **kwargs)
+        for spec in PARAMETERS:
+            self.declare_parameter(spec.name, spec.default, _descriptor(spec))
+        try:
+            self._settings = settings_from_parameters(self._parameter_values())
+        except RandvibError:
+            super().destroy_node()
+            raise
+        self.add_on_set_parameters_callback(self.on_set_parameters)
+        self.add_post_set_parameters_callback(self.on_parameters_set)
+
+        self._sweep_lock = threading.Lock()
+        self._active_goal = None
+        self._waiting_goals: collections.deque = collections.deque()
+        self._stopping = threading.Event()
+
+        self._model_info_pub = self.create_publisher(ModelInfo, '~/model_info', latched_qos())
+        self._sweep_pub = self.create_publisher(SweepResult, '~/sweep_results', latched_qos())
+        self._evaluate_srv = self.create_service(
+            EvaluateComponent, '~/evaluate_component', self.on_evaluate,
+            callback_group=ReentrantCallbackGroup())
+        self._sweep_server = ActionServer(
+            self, Sweep, '~/sweep', execute_callback=self.execute_sweep,
+            goal_callback=self.on_goal, handle_accepted_callback=self.on_goal_accepted,
+            cancel_callback=self.on_cancel, callback_group=MutuallyExclusiveCallbackGroup())
+        self.publish_model_info()
+        self.get_logger().info(
+            f'model {self._settings.model.source} ({self._settings.model.mode_count} modes, '
+            f'{self._settings.model.total_mass:.2f} kg), psd {self._settings.psd_spec}')
+
+    @property
+    def settings(self) -> NodeSettings:
+        """The parameters in force (each request reads them once, at its start)."""
+        return self._settings
+
+    def _parameter_values(self) -> dict:
+        return {spec.name: self.get_parameter(spec.name).value for spec in PARAMETERS}
+
+    # --- parameters -------------------------------------------------------------------------
+
+    def on_set_parameters(self, parameters) -> SetParametersResult:
+        """Refuse a change that makes the parameters invalid, with the reason."""
+        values = self._parameter_values()
+        values.update({p.name: p.value for p in parameters if p.name in values})
+        try:
+            settings_from_parameters(values)
+        except RandvibError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def on_parameters_set(self, parameters) -> None:
+        """Put accepted parameters in force for later requests; republish a new model."""
+        previous = self._settings
+        self._settings = settings_from_parameters(self._parameter_values())
+        if self._settings.model is not previous.model:
+            self.publish_model_info()
+            self.get_logger().info(f'model {self._settings.model.source} loaded')
+
+    def publish_model_info(self) -> None:
+        """Publish the loaded model on ~/model_info (latched)."""
+        self._model_info_pub.publish(model_info_from_model(self._settings.model))
+
+    # --- the evaluate service ---------------------------------------------------------------
+
+    def on_evaluate(self, request: EvaluateComponent.Request,
+                    response: EvaluateComponent.Response) -> EvaluateComponent.Response:
+        """One component: sigma [g], the PSDs [g^2/Hz]; a refused request gets the reason."""
+        settings = self._settings
+        try:
+            load = evaluate_component(settings.model, settings.psd,
+                                      **request_to_kwargs(request, settings))
+        except RandvibError as exc:
+            return response_from_error(str(exc))
+        return response_from_load(load)
+
+    # --- the sweep action -------------------------------------------------------------------
+
+    def on_goal(self, goal: Sweep.Goal) -> GoalResponse:
+        """Accept every goal: a bad one ends aborted with the reason in its result."""
+        return GoalResponse.REJECT if self._stopping.is_set() else GoalResponse.ACCEPT
+
+    def on_cancel(self, goal_handle) -> CancelResponse:
+        """Accept every cancel request; the sweep stops at its next progress report."""
+        return CancelResponse.ACCEPT
+
+    def on_goal_accepted(self, goal_handle) -> None:
+        """Start the goal now, or after the sweeps already accepted (one runs at a time)."""
+        with self._sweep_lock:
+            start = self._active_goal is None
+            if start:
+                self._active_goal = goal_handle
+            else:
+                self._waiting_goals.append(goal_handle)
+        if start:
+            goal_handle.execute()
+
+    def execute_sweep(self, goal_handle) -> Sweep.Result:
+        """Run one sweep goal, then start the next waiting one."""
+        try:
+            return self._run_sweep(goal_handle)
+        finally:
+            with self._sweep_lock:
+                following = self._waiting_goals.popleft() if self._waiting_goals else None
+                self._active_goal = following
+            if following is not None and not self._stopping.is_set():
+                following.execute()
+
+    def _run_sweep(self, goal_handle) -> Sweep.Result:
+        settings = self._settings
+        goal = goal_handle.request
+        if goal_handle.is_cancel_requested:
+            goal_handle.canceled()
+            return Sweep.Result(success=False, message='sweep cancelled before it started')
+        last_sent = [-1.0]
+
+        def progress(done: int, total: int) -> bool:
+            now = time.monotonic()
+            if done == total or now - last_sent[0] >= FEEDBACK_PERIOD_S:
+                last_sent[0] = now
+                goal_handle.publish_feedback(Sweep.Feedback(
+                    fraction_done=done / total, points_done=done, points_total=total))
+            return not (goal_handle.is_cancel_requested or self._stopping.is_set())
+
+        try:
+            kwargs = goal_to_kwargs(goal, settings)
+            grid = sweep_component(settings.model, settings.psd, progress=progress, **kwargs)
+        except SweepCancelled as exc:
+            if goal_handle.is_cancel_requested:
+                goal_handle.canceled()
+            else:
+                goal_handle.abort()
+                exc = SweepCancelled(f'{exc}: the node is shutting down')
+            return Sweep.Result(success=False, message=str(exc))
+        except RandvibError as exc:
+            goal_handle.abort()
+            return Sweep.Result(success=False, message=str(exc))
+        result = sweep_result_from_grid(grid, goal, kwargs, settings.model.source,
+                                        stamp=self.get_clock().now().to_msg())
+        self._sweep_pub.publish(result)
+        goal_handle.succeed()
+        return Sweep.Result(success=True, message='', result=result)
+
+    # --- life cycle -------------------------------------------------------------------------
+
+    def stop(self) -> None:
+        """Refuse new goals and make a running sweep stop at its next progress report."""
+        self._stopping.set()
+
+    def destroy_node(self) -> None:
+        """Stop sweeps, then release the ROS entities."""
+        self.stop()
+        self._sweep_server.destroy()
+        super().destroy_node()
+
+
+def executor_threads() -> int:
+    """Worker threads of the node's executor: a sweep, concurrent evaluations, parameters."""
+    return max(4, len(os.sched_getaffinity(0)) + 2)
+
+
+def _wake_on_shutdown(context, executor, done: threading.Event) -> None:
+    """
+    Wake the executor once the context is shut down (by rclpy's SIGINT/SIGTERM handler).
+
+    rclpy's signal thread triggers the executors' guard condition and then shuts the contexts
+    down; an executor that wakes in between finds the context still valid and waits again,
+    with nothing left to wake it (seen about once in ten SIGINTs here). Polling closes that
+    window within `SHUTDOWN_POLL_S`. Returns when `done` is set.
+    """
+    while not done.wait(SHUTDOWN_POLL_S):
+        if not context.ok():
+            executor.wake()
+            return
+
+
+def main(args=None) -> int:
+    """Entry point `randvib_node`: run the node until SIGINT or SIGTERM; 2 on bad parameters."""
+    warnings.simplefilter('ignore', RandvibWarning)  # returned in each response instead
+    rclpy.init(args=args)
+    node = None
+    executor = None
+    watch_done = threading.Event()
+    watch = None
+    status = 0
+    try:
+        node = RandvibNode()
+        executor = MultiThreadedExecutor(num_threads=executor_threads())
+        executor.add_node(node)
+        watch = threading.Thread(target=_wake_on_shutdown,
+                                 args=(node.context, executor, watch_done), daemon=True)
+        watch.start()
+        executor.spin()
+    except RandvibError as exc:
+        print(f'randvib_node: error: {exc}', file=sys.stderr)
+        status = EXIT_BAD_PARAMETERS
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        watch_done.set()
+        if watch is not None:
+            watch.join()
+        if node is not None:
+            node.stop()
+        if executor is not None:
+            executor.shutdown()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status
+
+
+if __name__ == '__main__':
+    sys.exit(main())

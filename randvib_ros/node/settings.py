@@ -1,0 +1,139 @@
+"""
+The node's parameters: their specification and their validation into core objects.
+
+Pure Python (no rclpy): the node builds its parameter descriptors from `PARAMETERS` and turns
+the values in force into a `NodeSettings` with `settings_from_parameters`, which raises
+`RandvibError` with a one-line reason for a value it refuses.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+from randvib_ros.core.coupled import METHODS
+from randvib_ros.core.damping import DEFAULT_DAMPING_RATIO, as_damping
+from randvib_ros.core.errors import require
+from randvib_ros.core.modal import ModalModel, parse_mode_spec
+from randvib_ros.core.psd import PRESET_NAMES, PsdSpec
+from randvib_ros.io.models import DEFAULT_MODEL, load_model
+from randvib_ros.io.psd_files import DEFAULT_PSD, resolve_psd
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    """
+    One node parameter: name, default, unit, documentation and numeric range.
+
+    Attributes
+    ----------
+    name : str
+        Parameter name.
+    default : str or float
+        Value when neither the command line nor a params file sets it (its type is the
+        parameter's type).
+    description : str
+        What it is, with its unit in brackets.
+    constraints : str
+        The rule a value must follow, in words (ROS `additional_constraints`).
+    range : (float, float) or None
+        Inclusive bounds for a number (the validator may exclude the ends).
+
+    """
+
+    name: str
+    default: str | float
+    description: str
+    constraints: str
+    range: tuple[float, float] | None = None
+
+
+PARAMETERS: tuple[ParameterSpec, ...] = (
+    ParameterSpec('model', DEFAULT_MODEL,
+                  'modal model of the secondary structure, loaded at start-up and on change',
+                  f"'{DEFAULT_MODEL}'"),
+    ParameterSpec('psd', DEFAULT_PSD,
+                  'base acceleration PSD: a preset, a CSV file [Hz, g^2/Hz] or breakpoints '
+                  "'F:S,F:S' [Hz:g^2/Hz], log-log between them",
+                  f"one of {', '.join(PRESET_NAMES)}, a CSV path or 'F:S,F:S'"),
+    ParameterSpec('damping_ratio', DEFAULT_DAMPING_RATIO,
+                  'modal viscous damping ratio zeta [-] (Q = 1 / (2 zeta)) used when a request '
+                  'leaves damping_ratio at zero',
+                  'in (0, 1), ends excluded', (0.0, 1.0)),
+    ParameterSpec('modes', 'all',
+                  "structure modes kept when a request leaves modes empty: 'all', 'auto' "
+                  "(the paper's 1 % effective-mass rule) or 1-based numbers '1-5,7'",
+                  "'all', 'auto' or 1-based mode numbers of the model"),
+    ParameterSpec('method', 'modal',
+                  "coupled method used when a request leaves method empty: 'modal' or 'paper' "
+                  '(Eq. 19 as printed)',
+                  f"one of {', '.join(METHODS)}"),
+)
+"""The node's parameters, in declaration order."""
+
+PARAMETER_DEFAULTS: dict[str, str | float] = {p.name: p.default for p in PARAMETERS}
+"""Default value of each parameter."""
+
+
+@dataclass(frozen=True)
+class NodeSettings:
+    """
+    The parameters in force, validated and resolved into core objects.
+
+    Attributes
+    ----------
+    model : ModalModel
+        The loaded structure (its `source` is the `model` parameter).
+    psd : PsdSpec
+        Base acceleration PSD [(m/s^2)^2/Hz].
+    psd_spec : str
+        The `psd` parameter as given.
+    damping_ratio : float
+        Default modal damping ratio [-].
+    modes : str
+        Default mode selection, as given ('all', 'auto' or '1-5,7').
+    method : str
+        Default coupled method.
+
+    """
+
+    model: ModalModel
+    psd: PsdSpec
+    psd_spec: str
+    damping_ratio: float
+    modes: str
+    method: str
+
+    def values(self) -> dict[str, str | float]:
+        """The parameter values these settings came from."""
+        return {'model': self.model.source, 'psd': self.psd_spec,
+                'damping_ratio': self.damping_ratio, 'modes': self.modes,
+                'method': self.method}
+
+
+def settings_from_parameters(values: Mapping[str, object]) -> NodeSettings:
+    """
+    Validate parameter values (missing ones take their defaults) into `NodeSettings`.
+
+    Raises
+    ------
+    RandvibError
+        With a one-line message naming the parameter, the rule and the value.
+
+    """
+    merged = {**PARAMETER_DEFAULTS, **values}
+    model = load_model(str(merged['model']))
+    psd_spec = str(merged['psd'])
+    psd = resolve_psd(psd_spec)
+    damping_ratio = float(merged['damping_ratio'])
+    as_damping(damping_ratio)
+    modes = str(merged['modes']).strip()
+    spec = parse_mode_spec(modes)
+    if isinstance(spec, list):
+        require(bool(spec) and all(1 <= n <= model.mode_count for n in spec), 'modes',
+                f'be 1-based mode numbers from 1 to {model.mode_count} ({model.source})',
+                modes)
+    method = str(merged['method']).strip()
+    require(method in METHODS, 'method', f'be one of {", ".join(METHODS)}', method)
+    return NodeSettings(model=model, psd=psd, psd_spec=psd_spec, damping_ratio=damping_ratio,
+                        modes=modes or 'all', method=method)
