@@ -99,7 +99,7 @@ def test_mass_and_ratio_give_the_same_answer(truss, paper_psd):
 
 def test_sigma_is_the_integral_of_the_component_psd(truss, paper_psd):
     load = evaluate(truss, paper_psd)
-    component, mount, bare = transfers(truss, load.case)
+    component, mount, bare, _ = transfers(truss, load.case)
     for transfer, sigma in ((component, load.sigma), (mount, load.interface_sigma),
                             (bare, load.bare_sigma)):
         numeric = integrate_adaptive(lambda f, h=transfer: np.abs(h(f)[0]) ** 2 * paper_psd(f),
@@ -119,7 +119,7 @@ def test_eq26_interface_psd_dips_at_the_component_frequency(truss, paper_psd):
 
 def test_miles_uses_the_bare_mount_psd_at_fc(truss, paper_psd):
     load = evaluate(truss, paper_psd)
-    _, _, bare = transfers(truss, load.case)
+    _, _, bare, _ = transfers(truss, load.case)
     s_yc = abs(bare([144.4])[0, 0]) ** 2 * paper_psd(144.4)
     assert load.miles_sigma == pytest.approx(miles_rms(144.4, s_yc, 10.0), rel=1e-14)
     assert load.miles_ratio == pytest.approx(load.miles_sigma / load.sigma)

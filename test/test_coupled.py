@@ -25,9 +25,25 @@ def test_coupled_frequencies_are_the_two_dof_roots():
     roots = np.roots([M1 * M2, -(K1 * M2 + K2 * M1 + K2 * M2), K1 * K2])
     expected = np.sort(np.sqrt(roots.real)) / (2 * np.pi)
     np.testing.assert_allclose(modes.frequencies_hz, expected, rtol=1e-12)
-    # Mass-normalised in (q, delta): Psi^T M Psi = I.
+    # Mass-normalised in (q, delta): Psi^T M Psi = I, with Psi_q = (phi^T Psi_q) / phi.
+    shapes = np.vstack([modes.mount_shapes / phi[0], modes.delta_shapes])
     mass = np.array([[1 + M2 * phi[0] ** 2, M2 * phi[0]], [M2 * phi[0], M2]])
-    np.testing.assert_allclose(modes.shapes.T @ mass @ modes.shapes, np.eye(2), atol=1e-12)
+    np.testing.assert_allclose(shapes.T @ mass @ shapes, np.eye(2), atol=1e-12)
+    stiffness = np.diag([freq[0] ** 2, M2 * fc**2])
+    np.testing.assert_allclose(shapes.T @ stiffness @ shapes, np.diag(modes.frequencies_hz**2),
+                               rtol=1e-10, atol=1e-8)
+
+
+def test_batched_solution_equals_one_by_one():
+    freq, phi, l_r, t = chain_as_modal()
+    masses, fcs = np.array([0.1, 0.8, 3.0]), np.array([50.0, 120.0, 400.0])
+    batch = solve_coupled(freq, phi, l_r, t, masses[:, None], fcs[None, :])
+    assert batch.frequencies_hz.shape == (3, 3, 2)
+    for i, j in np.ndindex(3, 3):
+        one = solve_coupled(freq, phi, l_r, t, masses[i], fcs[j])
+        np.testing.assert_allclose(batch.frequencies_hz[i, j], one.frequencies_hz, rtol=1e-14)
+        np.testing.assert_allclose(np.abs(batch.participation[i, j]), np.abs(one.participation),
+                                   rtol=1e-12)
 
 
 @pytest.mark.parametrize('method', ['modal', 'paper'])

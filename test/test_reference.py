@@ -52,7 +52,7 @@ def test_transfer_functions_agree_pointwise(truss_fe, truss, paper_psd):
 
     case, _ = resolve_case(truss, paper_psd, node_id=11, direction='y', excitation='x',
                            hard_mounted_frequency_hz=91.9, mass_ratio=0.05)
-    component, mount, _ = transfers(truss, case)
+    component, mount, _, _ = transfers(truss, case)
     reference = direct_response(truss_fe, fe_dof(truss_fe, 11, 1), case.component_mass, 91.9,
                                 np.array([1.0, 0.0, 0.0]), Damping.constant(0.05))
     f = np.geomspace(1, 500, 301)
@@ -70,3 +70,20 @@ def test_truncation_changes_the_answer_by_what_the_modes_carry(truss, paper_psd)
                                                                              abs=0.01)
     assert mode_3.sigma == pytest.approx(all_modes.sigma, rel=0.1)
     assert mode_3.sigma != pytest.approx(all_modes.sigma, rel=1e-3)
+
+
+@pytest.mark.parametrize('node, axis, excitation', [(8, 0, 'x'), (11, 1, 'y'), (5, 0, 'y')])
+def test_bare_mount_and_miles_against_the_complete_model(truss_fe, truss, paper_psd, node,
+                                                         axis, excitation):
+    from randvib_ros.core.estimates import miles_rms
+
+    load = evaluate_component(truss, paper_psd, node_id=node, direction='xy'[axis],
+                              excitation=excitation, hard_mounted_frequency_hz=144.4,
+                              mass_ratio=0.01)
+    vector = parse_excitation(excitation, axis, truss.axes)[0]
+    # A 1e-9 kg component does not load the structure: its mount moves as the bare one.
+    bare = direct_response(truss_fe, fe_dof(truss_fe, node, axis), 1e-9, 144.4, vector,
+                           Damping.constant(0.05))
+    assert load.bare_sigma == pytest.approx(np.sqrt(bare.mean_squares(paper_psd)[1]), rel=1e-7)
+    s_yc = abs(bare.accelerations([144.4])[1][0]) ** 2 * paper_psd(144.4)
+    assert load.miles_sigma == pytest.approx(miles_rms(144.4, s_yc, 10.0), rel=1e-7)

@@ -9,7 +9,13 @@ import warnings
 
 import numpy as np
 
-from randvib_ros.core.coupled import METHODS, bare_transfer, component_transfer, solve_coupled
+from randvib_ros.core.coupled import (
+    METHODS,
+    CoupledModes,
+    bare_transfer,
+    component_transfer,
+    solve_coupled,
+)
 from randvib_ros.core.damping import DEFAULT_DAMPING_RATIO, Damping, as_damping
 from randvib_ros.core.errors import require
 from randvib_ros.core.estimates import expected_peak_factor, miles_rms
@@ -229,14 +235,14 @@ def evaluate_component(model: ModalModel, psd: PsdSpec, *, freq_hz=None,
     """
     case, notes = resolve_case(model, psd, **request)
     grid = default_output_grid(psd) if freq_hz is None else _check_grid(freq_hz)
-    component, mount, bare = transfers(model, case)
+    component, mount, bare, coupled = transfers(model, case)
     fc = case.hard_mounted_frequency_hz
 
     mean_square = spectral_moment(component, psd).sum()
     second_moment = spectral_moment(component, psd, order=2).sum()
     crossing_rate = math.sqrt(second_moment / mean_square) if mean_square > 0 else 0.0
     bare_at_fc = float((np.abs(bare([fc])[:, 0]) ** 2).sum() * psd(fc))
-    coupled_freq = _coupled_frequencies(model, case)
+    coupled_freq = coupled.frequencies_hz
     if freq_hz is not None:
         notes.extend(_grid_resolution_notes(grid, coupled_freq, case.damping, psd))
     for note in notes:
@@ -263,8 +269,8 @@ def evaluate_component(model: ModalModel, psd: PsdSpec, *, freq_hz=None,
 
 
 def transfers(model: ModalModel, case: ComponentCase
-              ) -> tuple[ModalTransfer, ModalTransfer, ModalTransfer]:
-    """Component, coupled-mount and bare-mount transfer functions of a case (per input)."""
+              ) -> tuple[ModalTransfer, ModalTransfer, ModalTransfer, CoupledModes]:
+    """Component, coupled-mount and bare-mount transfers (per input), and the coupled modes."""
     keep = case.selection.indices
     structure_freq = model.frequencies_hz[keep]
     phi = model.shapes[case.dof, keep]
@@ -274,16 +280,8 @@ def transfers(model: ModalModel, case: ComponentCase
                             case.hard_mounted_frequency_hz)
     component, mount = component_transfer(coupled, case.damping, case.method,
                                           case.hard_mounted_frequency_hz)
-    return component, mount, bare_transfer(structure_freq, phi, participation, rigid,
-                                           case.damping)
-
-
-def _coupled_frequencies(model: ModalModel, case: ComponentCase) -> np.ndarray:
-    keep = case.selection.indices
-    coupled = solve_coupled(model.frequencies_hz[keep], model.shapes[case.dof, keep],
-                            np.zeros((len(keep), 1)), np.zeros(1), case.component_mass,
-                            case.hard_mounted_frequency_hz)
-    return coupled.frequencies_hz
+    bare = bare_transfer(structure_freq, phi, participation, rigid, case.damping)
+    return component, mount, bare, coupled
 
 
 def _response_psd(transfer: ModalTransfer, grid: np.ndarray, input_psd: np.ndarray) -> np.ndarray:

@@ -21,7 +21,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 from randvib_ros.core.damping import Damping
 from randvib_ros.core.errors import show
@@ -47,94 +46,126 @@ heavy, soft-mounted components.
 @dataclass(frozen=True)
 class CoupledModes:
     """
-    Modes of the structure with the component attached (fixed base).
+    Modes of the structure with the component attached (fixed base), for a batch of components.
 
     Attributes
     ----------
-    frequencies_hz : (N+1,) float
+    frequencies_hz : (..., N+1) float
         Coupled natural frequencies [Hz], ascending.
-    shapes : (N+1, N+1) float
-        Mass-normalised coupled mode shapes Psi in (q, delta) coordinates [kg^-1/2 * kg^1/2
-        = -] for q rows and [kg^-1/2] for the delta row (the last).
-    participation : (n_inputs, N+1) float
-        L_j [kg^1/2] per uncorrelated base input.
-    mount_shapes : (N,) float
-        Structure mode shapes at the mounting DOF phi [kg^-1/2].
+    participation : (..., n_inputs, N+1) float
+        L_j [kg^1/2] per uncorrelated base input (Eq. 17).
+    mount_shapes : (..., N+1) float
+        phi^T Psi_q,j: the mount's elastic displacement in each coupled mode [kg^-1/2].
+    delta_shapes : (..., N+1) float
+        Psi_N+1,j: the component's displacement relative to its mount [kg^-1/2].
     rigid_motion : (n_inputs,) float
         Mounting-DOF rigid-body motion per unit base motion t [-].
 
     """
 
     frequencies_hz: np.ndarray
-    shapes: np.ndarray
     participation: np.ndarray
     mount_shapes: np.ndarray
+    delta_shapes: np.ndarray
     rigid_motion: np.ndarray
 
     @property
     def mount_participation(self) -> np.ndarray:
-        """phi^T Psi_q L: each coupled mode's share of the mount's motion (n_inputs, N+1)."""
-        return (self.mount_shapes @ self.shapes[:-1]) * self.participation
+        """phi^T Psi_q,j L_j: each mode's share of the mount's motion (..., n_inputs, N+1)."""
+        return self.mount_shapes[..., None, :] * self.participation
 
     @property
     def delta_participation(self) -> np.ndarray:
-        """Psi_{N+1,j} L_j: each coupled mode's share of delta (n_inputs, N+1)."""
-        return self.shapes[-1] * self.participation
+        """Psi_N+1,j L_j: each mode's share of delta (..., n_inputs, N+1)."""
+        return self.delta_shapes[..., None, :] * self.participation
 
 
 def solve_coupled(structure_freq_hz: np.ndarray, mount_shapes: np.ndarray,
                   participation: np.ndarray, rigid_motion: np.ndarray,
-                  component_mass: float, component_freq_hz: float) -> CoupledModes:
+                  component_mass, component_freq_hz) -> CoupledModes:
     """
-    Solve the coupled eigenproblem of Eq. 12 and the participation factors of Eq. 17.
+    Solve the coupled eigenproblem of Eq. 12 and the factors of Eq. 17 for many components.
 
     Parameters
     ----------
     structure_freq_hz : (N,) float
         Kept fixed-base frequencies of the structure [Hz].
     mount_shapes : (N,) float
-        Their mass-normalised shapes at the mounting DOF [kg^-1/2].
+        Their mass-normalised shapes at the mounting DOF phi [kg^-1/2].
     participation : (N, n_inputs) float
         Their participation factors along each input direction, l R [kg^1/2].
     rigid_motion : (n_inputs,) float
         Rigid-body motion of the mounting DOF per unit base motion, t [-].
-    component_mass : float
-        m_c [kg].
-    component_freq_hz : float
-        Hard-mounted natural frequency f_c [Hz].
+    component_mass : float or (P,) float
+        m_c [kg], positive.
+    component_freq_hz : float or (P,) float
+        Hard-mounted natural frequencies f_c [Hz], broadcast against `component_mass`.
 
+    Returns
+    -------
+    CoupledModes
+        With a leading batch axis of the broadcast shape of the two component arrays.
+
+    Notes
+    -----
+    Eq. 12's mass matrix is I (+) 0 plus m_c v v^T with v = (phi, 1): in the coordinates
+    (q, s) with s = sqrt(m_c) (phi^T q + delta), the component's absolute displacement
+    relative to the base scaled by sqrt(m_c), the mass matrix is the identity and the
+    stiffness is
+
+        [[Lambda + m_c w_c^2 phi phi^T, -sqrt(m_c) w_c^2 phi], [., w_c^2]],
+
+    a standard symmetric eigenproblem that numpy solves for the whole batch at once. Back in
+    Eq. 12's coordinates, Psi_q = V_q, Psi_N+1 = V_s / sqrt(m_c) - phi^T V_q and
+    L_j = -(V_q,j^T l R + sqrt(m_c) t V_s,j).
     """
     phi = np.asarray(mount_shapes, float)
+    lam = np.asarray(structure_freq_hz, float) ** 2                   # Hz^2: 2 pi cancels
+    mass, fc = np.broadcast_arrays(np.asarray(component_mass, float),
+                                   np.asarray(component_freq_hz, float))
+    root_m = np.sqrt(mass)[..., None]
+    wc2 = (fc**2)[..., None]
     n = len(phi)
-    m_c = component_mass
-    mass = np.empty((n + 1, n + 1))
-    mass[:n, :n] = np.eye(n) + m_c * np.outer(phi, phi)
-    mass[:n, n] = mass[n, :n] = m_c * phi
-    mass[n, n] = m_c
-    # K / (2 pi)^2 = diag(f_k^2, m_c f_c^2): eigenvalues come out in Hz^2, shapes unchanged.
-    stiffness = np.diag(np.r_[np.asarray(structure_freq_hz, float) ** 2,
-                              m_c * component_freq_hz**2])
-    eigenvalues, shapes = scipy.linalg.eigh(stiffness, mass)
-    forcing = np.vstack([participation + m_c * np.outer(phi, rigid_motion),
-                         m_c * np.asarray(rigid_motion)[None, :]])       # F, (N+1, n_inputs)
+    stiffness = np.zeros(mass.shape + (n + 1, n + 1))
+    stiffness[..., :n, :n] = np.diag(lam) + (mass[..., None] * wc2)[..., None] * np.outer(phi,
+                                                                                          phi)
+    stiffness[..., :n, n] = stiffness[..., n, :n] = -root_m * wc2 * phi
+    stiffness[..., n, n] = wc2[..., 0]
+    eigenvalues, vectors = np.linalg.eigh(stiffness)
+    v_q, v_s = vectors[..., :n, :], vectors[..., n, :]
+    mount = phi @ v_q                                                   # (..., N+1)
+    forcing = np.einsum('...kj,ki->...ij', v_q, participation)          # V_q^T l R
+    rigid = np.asarray(rigid_motion, float)
+    participation_l = -(forcing + rigid[:, None] * (root_m * v_s)[..., None, :])
     return CoupledModes(
         frequencies_hz=np.sqrt(eigenvalues),
-        shapes=shapes,
-        participation=-(shapes.T @ forcing).T,
-        mount_shapes=phi,
-        rigid_motion=np.asarray(rigid_motion, float),
+        participation=participation_l,
+        mount_shapes=mount,
+        delta_shapes=v_s / root_m - mount,
+        rigid_motion=rigid,
     )
 
 
 def component_transfer(modes: CoupledModes, damping: Damping, method: str,
-                       component_freq_hz: float) -> tuple[ModalTransfer, ModalTransfer]:
+                       component_freq_hz) -> tuple[ModalTransfer, ModalTransfer]:
     """
     Absolute accelerations of the component and of its mount per unit base acceleration.
+
+    Parameters
+    ----------
+    modes : CoupledModes
+        A batch of coupled solutions, batch shape B.
+    damping : Damping
+        Modal damping, evaluated at each coupled frequency.
+    method : str
+        'modal' or 'paper' (see `METHODS`).
+    component_freq_hz : float or B-shaped float
+        f_c [Hz] of each component ('paper' uses it for the component's dashpot).
 
     Returns
     -------
     (component, mount) : ModalTransfer, ModalTransfer
-        Each batched over the uncorrelated inputs, shape (n_inputs,).
+        Batch shape B + (n_inputs,).
 
     Notes
     -----
@@ -144,31 +175,28 @@ def component_transfer(modes: CoupledModes, damping: Damping, method: str,
               mount      t - sum_j (phi^T Psi_q,j) L_j f^2 / D_j
     'paper':  component  -sum_j Psi_N+1,j L_j (f_c^2 + 2 i zeta f f_c) / D_j      (Eq. 20)
               mount      -sum_j Psi_N+1,j L_j (f_c^2 - f^2 + 2 i zeta f f_c) / D_j (Eq. 25)
-
     """
-    freq = modes.frequencies_hz
-    zeta = damping.at(freq)
-    n_inputs = modes.participation.shape[0]
-    batch_freq = np.broadcast_to(freq, (n_inputs, len(freq)))
-    batch_zeta = np.broadcast_to(zeta, (n_inputs, len(freq)))
-    zeros = np.zeros((n_inputs, len(freq)))
-    t = modes.rigid_motion.astype(complex)
+    batch = modes.participation.shape
+    freq = np.broadcast_to(modes.frequencies_hz[..., None, :], batch)
+    zeta = np.broadcast_to(damping.at(modes.frequencies_hz)[..., None, :], batch)
+    zeros = np.zeros(batch)
+    t = np.broadcast_to(modes.rigid_motion.astype(complex), batch[:-1])
 
     def transfer(constant, a, b, c):
-        return ModalTransfer(constant, np.stack([a, b, c], axis=-1).astype(complex),
-                             batch_freq, batch_zeta)
+        return ModalTransfer(constant, np.stack([a, b, c], axis=-1).astype(complex), freq, zeta)
 
     if method == 'modal':
         mount = modes.mount_participation
         elastic = mount + modes.delta_participation
-        return (transfer(t, zeros, zeros, -elastic), transfer(t, zeros, zeros, -mount))
+        return transfer(t, zeros, zeros, -elastic), transfer(t, zeros, zeros, -mount)
     if method == 'paper':
-        zeta_c = float(damping.at(component_freq_hz))
+        fc = np.asarray(component_freq_hz, float)[..., None, None]
+        zeta_c = damping.at(fc)
         g = -modes.delta_participation
-        a = g * component_freq_hz**2
-        b = g * 2j * zeta_c * component_freq_hz
-        none = np.zeros(n_inputs, complex)
-        return (transfer(none, a, b, zeros), transfer(none, a, b, -g))
+        a = g * fc**2
+        b = g * 2j * zeta_c * fc
+        none = np.zeros(batch[:-1], complex)
+        return transfer(none, a, b, zeros), transfer(none, a, b, -g)
     raise ValueError(f'method must be one of {", ".join(METHODS)}, got {show(method)}')
 
 
@@ -178,11 +206,13 @@ def bare_transfer(structure_freq_hz: np.ndarray, mount_shapes: np.ndarray,
     """
     Absolute acceleration of a structure DOF without the component, per unit base input.
 
-    H(f) = t - sum_k phi_k (l R)_k f^2 / D_k(f), batched over the inputs (n_inputs,).
+    H(f) = t + sum_k phi_k (l R)_k f^2 / D_k(f), batched over the inputs (n_inputs,): the
+    modal coordinates answer q_k = -(l R)_k a / D_k, so the elastic acceleration is
+    +f^2 phi_k (l R)_k / D_k per unit base acceleration.
     """
     freq = np.asarray(structure_freq_hz, float)
     n_inputs = participation.shape[1]
-    c = -(mount_shapes[:, None] * participation).T                      # (n_inputs, N)
+    c = (mount_shapes[:, None] * participation).T                       # (n_inputs, N)
     zeros = np.zeros_like(c)
     return ModalTransfer(np.asarray(rigid_motion, complex),
                          np.stack([zeros, zeros, c], axis=-1).astype(complex),

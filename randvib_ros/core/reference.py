@@ -72,7 +72,7 @@ class DirectResponse:
 
 def direct_response(fe: FeModel, mount_dof: int, component_mass: float,
                     component_freq_hz: float, excitation: np.ndarray,
-                    damping: Damping) -> DirectResponse:
+                    damping: Damping, damping_model: str = 'coupled') -> DirectResponse:
     """
     Assemble the complete model for a component on FE DOF `mount_dof`.
 
@@ -89,7 +89,12 @@ def direct_response(fe: FeModel, mount_dof: int, component_mass: float,
     excitation : (3,) float
         Unit direction of the base acceleration.
     damping : Damping
-        Modal damping of the complete model.
+        Damping ratios [-].
+    damping_model : str
+        'coupled': modal damping of the complete model, every mode of structure + component
+        at its ratio (what the 'modal' and 'paper' methods assume). 'separate': modal damping
+        of the bare structure's fixed-base modes plus a dashpot 2 zeta m_c omega_c [N s/m]
+        across the component's spring (what the 'receptance' method assumes).
 
     """
     free = np.flatnonzero(~fe.grounded)
@@ -118,7 +123,26 @@ def direct_response(fe: FeModel, mount_dof: int, component_mass: float,
 
     eigenvalues, shapes = scipy.linalg.eigh(stiffness, mass)
     omega = np.sqrt(eigenvalues)
-    modal_c = shapes @ np.diag(2 * damping.at(omega / (2 * np.pi)) * omega) @ shapes.T
-    return DirectResponse(stiffness=stiffness, mass=mass, damping=mass @ modal_c @ mass,
+    if damping_model == 'coupled':
+        dashpots = mass @ _modal_damping(shapes, omega, damping) @ mass
+    elif damping_model == 'separate':
+        m_ii = mass[:n, :n]
+        bare_values, bare_shapes = scipy.linalg.eigh(stiffness_full[np.ix_(free, free)], m_ii)
+        dashpots = np.zeros((n + 1, n + 1))
+        dashpots[:n, :n] = m_ii @ _modal_damping(bare_shapes, np.sqrt(bare_values),
+                                                 damping) @ m_ii
+        c = 2 * float(damping.at(component_freq_hz)) * component_mass * (
+            2 * np.pi * component_freq_hz)
+        dashpots[[mount, comp], [mount, comp]] += c
+        dashpots[mount, comp] -= c
+        dashpots[comp, mount] -= c
+    else:
+        raise ValueError(f"damping_model must be 'coupled' or 'separate', got {damping_model!r}")
+    return DirectResponse(stiffness=stiffness, mass=mass, damping=dashpots,
                           load=load, rigid=rigid, mount=mount, component=comp,
                           frequencies_hz=omega / (2 * np.pi))
+
+
+def _modal_damping(shapes: np.ndarray, omega: np.ndarray, damping: Damping) -> np.ndarray:
+    """Psi diag(2 zeta_j omega_j) Psi^T: pre- and post-multiplied by M it is the damping [N s/m]."""
+    return shapes @ np.diag(2 * damping.at(omega / (2 * np.pi)) * omega) @ shapes.T

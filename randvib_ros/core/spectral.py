@@ -57,6 +57,29 @@ class ModalTransfer:
         a, b, c = (self.numerators[..., k, None] for k in range(3))
         return self.constant[..., None] + ((a + b * f + c * f**2) / denominator).sum(axis=-2)
 
+    def reshape(self, *shape) -> ModalTransfer:
+        """The same transfers with batch shape `shape`."""
+        j = self.freq_hz.shape[-1]
+        return ModalTransfer(self.constant.reshape(*shape),
+                             self.numerators.reshape(*shape, j, 3),
+                             np.broadcast_to(self.freq_hz, self.numerators.shape[:-1])
+                             .reshape(*shape, j),
+                             np.broadcast_to(self.zeta, self.numerators.shape[:-1])
+                             .reshape(*shape, j))
+
+    def take(self, rows: np.ndarray) -> ModalTransfer:
+        """Rows `rows` of a flat (1-D batch) transfer."""
+        return ModalTransfer(self.constant[rows], self.numerators[rows], self.freq_hz[rows],
+                             self.zeta[rows])
+
+    def at_rows(self, freq_hz: np.ndarray) -> np.ndarray:
+        """Evaluate row i of a flat transfer at freq_hz[i, :] [Hz]: shape of `freq_hz`."""
+        f = np.asarray(freq_hz, float)[:, None, :]
+        fj = self.freq_hz[..., None]
+        denominator = fj**2 - f**2 + 2j * self.zeta[..., None] * fj * f
+        a, b, c = (self.numerators[..., k, None] for k in range(3))
+        return self.constant[:, None] + ((a + b * f + c * f**2) / denominator).sum(axis=1)
+
     def pole_residue(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """
         Partial fractions H(f) = h + sum_k r_k / (f - p_k): (h, poles, residues).
@@ -86,7 +109,9 @@ def integral_abs2(transfer: ModalTransfer, f_lo: float, f_hi: float) -> np.ndarr
     With H = h + sum_k r_k / (f - p_k) and L_k = log((f_hi - p_k) / (f_lo - p_k)),
 
         int |H|^2 df = |h|^2 (f_hi - f_lo) + 2 Re(conj(h) sum_k r_k L_k)
-                       + Re sum_k sum_m r_k conj(r_m) (L_k - conj(L_m)) / (p_k - conj(p_m)).
+                       + Re sum_k sum_m r_k conj(r_m) (L_k - conj(L_m)) / (p_k - conj(p_m)),
+
+    and the double sum equals 2 Re sum_k r_k L_k conj(s(conj p_k)), s(z) = sum_m r_m / (z - p_m).
 
     f - p_k stays in the lower half plane along the real axis, so the principal logarithm
     is continuous over the band.
@@ -94,12 +119,13 @@ def integral_abs2(transfer: ModalTransfer, f_lo: float, f_hi: float) -> np.ndarr
     """
     h, poles, residues = transfer.pole_residue()
     logs = np.log((f_hi - poles) / (f_lo - poles))
-    cross = (residues[..., :, None] * residues[..., None, :].conj()
-             * (logs[..., :, None] - logs[..., None, :].conj())
-             / (poles[..., :, None] - poles[..., None, :].conj()))
+    # sum_k sum_m r_k conj(r_m) (L_k - conj L_m) / (p_k - conj p_m) = 2 Re sum_k r_k L_k
+    # conj(s(conj p_k)) with s(z) = sum_m r_m / (z - p_m): one Cauchy sum per pole.
+    s_at_conj = (residues[..., None, :]
+                 / (poles.conj()[..., :, None] - poles[..., None, :])).sum(axis=-1)
     total = (np.abs(h) ** 2 * (f_hi - f_lo)
              + 2 * (h.conj() * (residues * logs).sum(axis=-1)).real
-             + cross.sum(axis=(-2, -1)).real)
+             + 2 * (residues * logs * s_at_conj.conj()).sum(axis=-1).real)
     return total
 
 
@@ -110,7 +136,7 @@ def spectral_moment(transfer: ModalTransfer, psd: PsdSpec, order: int = 0) -> np
     Parameters
     ----------
     transfer : ModalTransfer
-        Response per unit base acceleration [-].
+        Response per unit base acceleration [-], any batch shape.
     psd : PsdSpec
         Input spectrum [(m/s^2)^2/Hz].
     order : int
@@ -119,74 +145,123 @@ def spectral_moment(transfer: ModalTransfer, psd: PsdSpec, order: int = 0) -> np
     Returns
     -------
     (...,) float
+        One value per batch element.
 
     """
     batch_shape = transfer.constant.shape
-    total = np.zeros(batch_shape)
+    flat = transfer.reshape(-1)
+    total = np.zeros(flat.constant.shape)
     exponents = psd.exponents
     for k, (f_lo, f_hi) in enumerate(zip(psd.freq_hz[:-1], psd.freq_hz[1:])):
         if order == 0 and exponents[k] == 0.0:
-            total += psd.level[k] * integral_abs2(transfer, f_lo, f_hi)
+            total += psd.level[k] * integral_abs2(flat, f_lo, f_hi)
             continue
-        for index in np.ndindex(batch_shape):
-            one = ModalTransfer(transfer.constant[index], transfer.numerators[index],
-                                transfer.freq_hz[index], transfer.zeta[index])
+        lo, hi, owner = _resonance_panels(flat.freq_hz, flat.zeta, f_lo, f_hi)
 
-            def integrand(f, one=one):
-                return f**order * np.abs(one(f)) ** 2 * psd(f)
+        def integrand(rows, f):
+            return f**order * np.abs(flat.take(rows).at_rows(f)) ** 2 * psd(f)
 
-            edges = _resonance_edges(one.freq_hz, one.zeta, f_lo, f_hi)
-            total[index] += integrate_adaptive(integrand, edges)
-    return total
+        total += integrate_panels(integrand, lo, hi, owner, len(total))
+    return total.reshape(batch_shape)
 
 
 def integrate_adaptive(func, edges: np.ndarray, rtol: float = QUADRATURE_RTOL,
                        max_panels: int = 20000) -> float:
-    """Integrate a smooth vectorised `func` over consecutive panels `edges`.
+    """Integrate a smooth vectorised `func(f)` over consecutive panels `edges`."""
+    edges = np.asarray(edges, float)
+    lo, hi = edges[:-1], edges[1:]
+    def by_rows(rows, f):
+        return func(f.ravel()).reshape(f.shape)
 
+    return float(integrate_panels(by_rows, lo, hi, np.zeros(len(lo), int), 1, rtol,
+                                  max_panels)[0])
+
+
+def integrate_panels(func, lo: np.ndarray, hi: np.ndarray, owner: np.ndarray, n_owners: int,
+                     rtol: float = QUADRATURE_RTOL, max_panels: int = 200000) -> np.ndarray:
+    """
+    Integrate many functions at once, each over its own panels, adaptively.
+
+    Parameters
+    ----------
+    func : callable(rows, f) -> values
+        rows (n,) int and f (n, k) float: the integrand of function rows[i] at f[i, :].
+    lo, hi : (n_panels,) float
+        Panel bounds; together a function's panels cover its interval.
+    owner : (n_panels,) int
+        Which function each panel belongs to, 0 .. n_owners - 1.
+    n_owners : int
+        Number of functions.
+    rtol : float
+        Relative tolerance per function [-].
+    max_panels : int
+        Most panels refined at once, which bounds memory whatever the tolerance asked.
+
+    Returns
+    -------
+    (n_owners,) float
+
+    Notes
+    -----
     Each panel is integrated by 10-point Gauss-Legendre on the whole and on its two halves;
     panels whose two estimates differ by more than their share of `rtol` (or than rounding
-    can resolve) are bisected, until every panel passes; the halves' sum is kept, so the
-    error is well below the estimate. At most `max_panels` panels are refined at once, which
-    bounds memory whatever the tolerance asked.
+    can resolve) are bisected until every panel passes; the halves' sum is kept, so the
+    error is well below the estimate.
     """
-    lo, hi = np.asarray(edges[:-1], float), np.asarray(edges[1:], float)
-    span = hi[-1] - lo[0]
-    whole = _gauss(func, lo, hi)
-    accepted = 0.0
+    lo, hi, owner = np.asarray(lo, float), np.asarray(hi, float), np.asarray(owner)
+    span = (np.bincount(owner, weights=hi - lo, minlength=n_owners))[owner]
+    whole = _gauss(func, owner, lo, hi)
+    accepted = np.zeros(n_owners)
     rounding = 64 * np.finfo(float).eps
     while True:
         mid = 0.5 * (lo + hi)
-        left, right = _gauss(func, lo, mid), _gauss(func, mid, hi)
+        left, right = _gauss(func, owner, lo, mid), _gauss(func, owner, mid, hi)
         halves = left + right
-        scale = abs(accepted + halves.sum()) or 1.0
+        scale = np.abs(accepted + np.bincount(owner, weights=halves, minlength=n_owners))
+        scale = np.where(scale > 0, scale, 1.0)[owner]
         error = np.abs(halves - whole)
         done = ((error <= rtol * scale * (hi - lo) / span)
                 | (error <= rounding * (np.abs(left) + np.abs(right)))
                 | (mid <= lo) | (mid >= hi))
         if 2 * np.count_nonzero(~done) > max_panels:
             done[:] = True                  # tolerance out of reach: keep the best estimate
-        accepted += halves[done].sum()
+        accepted += np.bincount(owner[done], weights=halves[done], minlength=n_owners)
         if done.all():
-            return float(accepted)
+            return accepted
         keep = ~done
-        lo, mid, hi = lo[keep], mid[keep], hi[keep]
+        lo, mid, hi, owner, span = lo[keep], mid[keep], hi[keep], owner[keep], span[keep]
         whole = np.concatenate([left[keep], right[keep]])
         lo, hi = np.concatenate([lo, mid]), np.concatenate([mid, hi])
+        owner, span = np.concatenate([owner, owner]), np.concatenate([span, span])
 
 
-def _gauss(func, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """10-point Gauss-Legendre integral of `func` on each panel [lo, hi]."""
+_EVALUATION_BLOCK = 1 << 21
+"""Most (panel, node, mode) terms evaluated at once [-], to bound memory."""
+
+
+def _gauss(func, owner: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """10-point Gauss-Legendre integral of each panel's function on [lo, hi]."""
     half = 0.5 * (hi - lo)
     points = (0.5 * (hi + lo))[:, None] + half[:, None] * _GAUSS_NODES
-    values = func(points.ravel()).reshape(points.shape)
+    values = np.empty(points.shape)
+    step = max(1, _EVALUATION_BLOCK // (points.shape[1] * 64))
+    for start in range(0, len(points), step):
+        block = slice(start, start + step)
+        values[block] = func(owner[block], points[block])
     return half * (values @ _GAUSS_WEIGHTS)
 
 
-def _resonance_edges(freq_hz: np.ndarray, zeta: np.ndarray, f_lo: float,
-                     f_hi: float) -> np.ndarray:
-    """Panel edges over [f_lo, f_hi] at each resonance and a few half-power widths around it."""
-    widths = np.array([-8.0, -2.0, -0.5, 0.0, 0.5, 2.0, 8.0])
-    marks = (freq_hz[:, None] * (1 + np.outer(zeta, widths))).ravel()
-    inside = marks[(marks > f_lo) & (marks < f_hi)]
-    return np.unique(np.concatenate([[f_lo, f_hi], inside]))
+_RESONANCE_MARKS = np.array([-8.0, -2.0, -0.5, 0.0, 0.5, 2.0, 8.0])
+"""Panel edges around each resonance, in half-power half-widths zeta f_j [-]."""
+
+
+def _resonance_panels(freq_hz: np.ndarray, zeta: np.ndarray, f_lo: float, f_hi: float):
+    """Initial panels over [f_lo, f_hi] for each row: edges at and around every resonance."""
+    marks = (freq_hz[..., None] * (1 + zeta[..., None] * _RESONANCE_MARKS))
+    marks = marks.reshape(len(freq_hz), -1)
+    ends = np.broadcast_to([f_lo, f_hi], (len(freq_hz), 2))
+    edges = np.sort(np.clip(np.concatenate([ends, marks], axis=1), f_lo, f_hi), axis=1)
+    lo, hi = edges[:, :-1], edges[:, 1:]
+    keep = hi > lo
+    owner = np.broadcast_to(np.arange(len(freq_hz))[:, None], lo.shape)
+    return lo[keep], hi[keep], owner[keep]

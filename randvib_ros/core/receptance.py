@@ -1,0 +1,165 @@
+"""
+The rank-one (receptance) method: the component couples to the structure at a single DOF.
+
+From the bare structure's fixed-base modes, each damped by its own ratio, two functions of
+frequency describe the mounting DOF once and for all:
+
+    A(f) = t + sum_k phi_k (l R)_k f^2 / D_k(f)     absolute acceleration per base acceleration
+    G(f) = -sum_k phi_k^2 f^2 / D_k(f)              acceleration per unit force there [1/kg]
+
+(q_k = -(l R)_k a / D_k for base acceleration a, q_k = phi_k F / (omega^2 D_k) for a force F).
+
+with D_k(f) = f_k^2 - f^2 + 2 i zeta_k f_k f. A component of mass m_c on a spring and dashpot
+(f_c, zeta_c) pushes back on the mount with -m_c times its own acceleration, so with
+N(f) = f_c^2 + 2 i zeta_c f_c f and the component transmissibility T_c = N / (N - f^2):
+
+    mount      y(f) = A(f) / (1 + m_c G(f) T_c(f))
+    component  H(f) = T_c(f) y(f) = A(f) N(f) / (N(f) (1 + m_c G(f)) - f^2).
+
+Each (f_c, m_c) point then costs the same few operations per frequency, whatever the number
+of modes. The damping differs from the coupled-eigenproblem methods: here the structure's
+fixed-base modes and the component's dashpot are damped separately (as a NASTRAN model with
+modal damping on the structure and a CDAMP on the component's spring would be), there every
+coupled mode gets the same ratio. On the paper truss the two differ by about 1 %.
+
+The mean square is integrated by Gauss-Legendre on log-spaced panels a fraction of the
+narrowest half-power width wide, with panel edges at every PSD breakpoint: the rational
+integrand is smooth on that scale, so the rule converges fast (see `quadrature_grid`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from randvib_ros.core.damping import Damping
+from randvib_ros.core.psd import PsdSpec
+
+PANELS_PER_HALF_WIDTH = 1
+"""Log-spaced panels per half-power half-width zeta of the least damped mode [-]."""
+
+POINTS_PER_PANEL = 6
+"""Gauss-Legendre points per panel [-]."""
+
+
+@dataclass(frozen=True)
+class MountReceptance:
+    """
+    The bare structure seen from the mounting DOF, tabulated on a quadrature grid.
+
+    Attributes
+    ----------
+    freq_hz : (F,) float
+        Quadrature nodes [Hz].
+    weights : (F,) float
+        Quadrature weights times the input PSD [(m/s^2)^2] (so sum(w |H|^2) is a mean square).
+    base : (n_inputs, F) complex
+        A(f): mount absolute acceleration per base acceleration, bare [-].
+    accelerance : (F,) complex
+        G(f): mount acceleration per unit force at the mount [1/kg].
+
+    """
+
+    freq_hz: np.ndarray
+    weights: np.ndarray
+    base: np.ndarray
+    accelerance: np.ndarray
+
+
+def quadrature_grid(psd: PsdSpec, zeta_min: float) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Gauss-Legendre nodes [Hz] and weights [Hz] over the PSD band.
+
+    Panels are log-spaced, zeta_min / `PANELS_PER_HALF_WIDTH` wide in ln f, with edges at the
+    PSD breakpoints; `POINTS_PER_PANEL` nodes each.
+    """
+    nodes, weights = np.polynomial.legendre.leggauss(POINTS_PER_PANEL)
+    width = zeta_min / PANELS_PER_HALF_WIDTH
+    log_edges = [np.linspace(a, b, max(1, int(np.ceil((b - a) / width))) + 1)[:-1]
+                 for a, b in zip(np.log(psd.freq_hz[:-1]), np.log(psd.freq_hz[1:]))]
+    edges = np.exp(np.r_[np.concatenate(log_edges), np.log(psd.freq_hz[-1])])
+    lo, hi = edges[:-1, None], edges[1:, None]
+    f = 0.5 * (lo + hi) + 0.5 * (hi - lo) * nodes
+    w = 0.5 * (hi - lo) * weights
+    return f.ravel(), w.ravel()
+
+
+def mount_receptance(structure_freq_hz: np.ndarray, mount_shapes: np.ndarray,
+                     participation: np.ndarray, rigid_motion: np.ndarray, damping: Damping,
+                     psd: PsdSpec, zeta_min: float) -> MountReceptance:
+    """
+    Tabulate A(f) and G(f) of the mounting DOF on the quadrature grid.
+
+    Parameters
+    ----------
+    structure_freq_hz : (N,) float
+        Kept fixed-base frequencies [Hz].
+    mount_shapes : (N,) float
+        Mode shapes at the mount phi [kg^-1/2].
+    participation : (N, n_inputs) float
+        l R [kg^1/2] per input.
+    rigid_motion : (n_inputs,) float
+        t [-].
+    damping : Damping
+        Modal damping of the structure's modes.
+    psd : PsdSpec
+        Input spectrum [(m/s^2)^2/Hz], folded into the weights.
+    zeta_min : float
+        Smallest damping ratio anywhere in the problem [-], which sets the grid.
+    """
+    f, w = quadrature_grid(psd, zeta_min)
+    fk = np.asarray(structure_freq_hz, float)[:, None]
+    zk = damping.at(fk)
+    modal = f**2 / (fk**2 - f**2 + 2j * zk * fk * f)                   # (N, F)
+    phi = np.asarray(mount_shapes, float)
+    base = np.asarray(rigid_motion, float)[:, None] + (phi[:, None] * participation).T @ modal
+    accelerance = -(phi**2) @ modal
+    return MountReceptance(freq_hz=f, weights=w * psd(f), base=base, accelerance=accelerance)
+
+
+def component_response(mount: MountReceptance, component_mass, component_freq_hz,
+                       damping: Damping) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Component and mount accelerations per base acceleration on the grid.
+
+    Parameters
+    ----------
+    mount : MountReceptance
+        The structure at the mounting DOF.
+    component_mass, component_freq_hz : (P,) float
+        m_c [kg] and f_c [Hz] of each component.
+    damping : Damping
+        Gives the component's dashpot ratio zeta_c at f_c.
+
+    Returns
+    -------
+    (component, mount) : (P, n_inputs, F) complex each.
+    """
+    f = mount.freq_hz
+    fc = np.asarray(component_freq_hz, float)[:, None]
+    m = np.asarray(component_mass, float)[:, None]
+    numerator = fc**2 + 2j * damping.at(fc) * fc * f                     # N(f), (P, F)
+    denominator = numerator * (1 + m * mount.accelerance) - f**2
+    component = mount.base[None] * (numerator / denominator)[:, None, :]
+    mount_accel = mount.base[None] * ((numerator - f**2) / denominator)[:, None, :]
+    return component, mount_accel
+
+
+def component_mean_square(mount: MountReceptance, component_mass, component_freq_hz,
+                          damping: Damping) -> np.ndarray:
+    """
+    Mean square of the component's absolute acceleration [(m/s^2)^2], shape (P,).
+
+    Summed over the uncorrelated inputs; the arithmetic is a dozen operations per point and
+    grid frequency.
+    """
+    f2 = mount.freq_hz**2
+    fc = np.asarray(component_freq_hz, float)[:, None]
+    m = np.asarray(component_mass, float)[:, None]
+    numerator = fc**2 + 2j * damping.at(fc) * fc * mount.freq_hz
+    denominator = numerator * (1 + m * mount.accelerance) - f2
+    gain = (numerator.real**2 + numerator.imag**2) / (denominator.real**2
+                                                       + denominator.imag**2)
+    drive = (np.abs(mount.base) ** 2).sum(axis=0) * mount.weights       # (F,)
+    return gain @ drive
