@@ -8,8 +8,8 @@ import pytest
 from randvib_ros.core.analysis import evaluate_component
 from randvib_ros.core.damping import Damping
 from randvib_ros.core.excitation import parse_excitation
-from randvib_ros.core.units import accel_to_g
 from randvib_ros.core.reference import direct_response
+from randvib_ros.core.units import accel_to_g
 
 FREE_NODES = list(range(2, 14))
 

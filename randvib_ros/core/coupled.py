@@ -118,6 +118,7 @@ def solve_coupled(structure_freq_hz: np.ndarray, mount_shapes: np.ndarray,
     a standard symmetric eigenproblem that numpy solves for the whole batch at once. Back in
     Eq. 12's coordinates, Psi_q = V_q, Psi_N+1 = V_s / sqrt(m_c) - phi^T V_q and
     L_j = -(V_q,j^T l R + sqrt(m_c) t V_s,j).
+
     """
     phi = np.asarray(mount_shapes, float)
     lam = np.asarray(structure_freq_hz, float) ** 2                   # Hz^2: 2 pi cancels
@@ -175,6 +176,7 @@ def component_transfer(modes: CoupledModes, damping: Damping, method: str,
               mount      t - sum_j (phi^T Psi_q,j) L_j f^2 / D_j
     'paper':  component  -sum_j Psi_N+1,j L_j (f_c^2 + 2 i zeta f f_c) / D_j      (Eq. 20)
               mount      -sum_j Psi_N+1,j L_j (f_c^2 - f^2 + 2 i zeta f f_c) / D_j (Eq. 25)
+
     """
     batch = modes.participation.shape
     freq = np.broadcast_to(modes.frequencies_hz[..., None, :], batch)

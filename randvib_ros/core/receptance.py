@@ -107,6 +107,7 @@ def mount_receptance(structure_freq_hz: np.ndarray, mount_shapes: np.ndarray,
         Input spectrum [(m/s^2)^2/Hz], folded into the weights.
     zeta_min : float
         Smallest damping ratio anywhere in the problem [-], which sets the grid.
+
     """
     f, w = quadrature_grid(psd, zeta_min)
     fk = np.asarray(structure_freq_hz, float)[:, None]
@@ -135,6 +136,7 @@ def component_response(mount: MountReceptance, component_mass, component_freq_hz
     Returns
     -------
     (component, mount) : (P, n_inputs, F) complex each.
+
     """
     f = mount.freq_hz
     fc = np.asarray(component_freq_hz, float)[:, None]

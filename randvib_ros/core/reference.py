@@ -144,5 +144,5 @@ def direct_response(fe: FeModel, mount_dof: int, component_mass: float,
 
 
 def _modal_damping(shapes: np.ndarray, omega: np.ndarray, damping: Damping) -> np.ndarray:
-    """Psi diag(2 zeta_j omega_j) Psi^T: pre- and post-multiplied by M it is the damping [N s/m]."""
+    """Psi diag(2 zeta_j omega_j) Psi^T; M (this) M is the damping matrix [N s/m]."""
     return shapes @ np.diag(2 * damping.at(omega / (2 * np.pi)) * omega) @ shapes.T

@@ -207,6 +207,7 @@ def integrate_panels(func, lo: np.ndarray, hi: np.ndarray, owner: np.ndarray, n_
     panels whose two estimates differ by more than their share of `rtol` (or than rounding
     can resolve) are bisected until every panel passes; the halves' sum is kept, so the
     error is well below the estimate.
+
     """
     lo, hi, owner = np.asarray(lo, float), np.asarray(hi, float), np.asarray(owner)
     span = (np.bincount(owner, weights=hi - lo, minlength=n_owners))[owner]
