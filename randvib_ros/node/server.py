@@ -39,6 +39,7 @@ import rclpy
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -211,23 +212,24 @@ class RandvibNode(Node):
         last_sent = [-1.0]
 
         def progress(done: int, total: int) -> bool:
+            if self._stopping.is_set() or not self.context.ok():
+                return False
             now = time.monotonic()
             if done == total or now - last_sent[0] >= FEEDBACK_PERIOD_S:
                 last_sent[0] = now
-                goal_handle.publish_feedback(Sweep.Feedback(
+                self._unless_shut_down(goal_handle.publish_feedback, Sweep.Feedback(
                     fraction_done=done / total, points_done=done, points_total=total))
-            return not (goal_handle.is_cancel_requested or self._stopping.is_set())
+            return not goal_handle.is_cancel_requested
 
         try:
             kwargs = goal_to_kwargs(goal, settings)
             grid = sweep_component(settings.model, settings.psd, progress=progress, **kwargs)
         except SweepCancelled as exc:
             if goal_handle.is_cancel_requested:
-                goal_handle.canceled()
-            else:
-                goal_handle.abort()
-                exc = SweepCancelled(f'{exc}: the node is shutting down')
-            return Sweep.Result(success=False, message=str(exc))
+                self._unless_shut_down(goal_handle.canceled)
+                return Sweep.Result(success=False, message=str(exc))
+            self._unless_shut_down(goal_handle.abort)
+            return Sweep.Result(success=False, message=f'{exc}: the node is shutting down')
         except RandvibError as exc:
             goal_handle.abort()
             return Sweep.Result(success=False, message=str(exc))
@@ -236,6 +238,14 @@ class RandvibNode(Node):
         self._sweep_pub.publish(result)
         goal_handle.succeed()
         return Sweep.Result(success=True, message='', result=result)
+
+    def _unless_shut_down(self, call, *args) -> None:
+        """Publish through the action server; once the context is shut down, skip quietly."""
+        try:
+            call(*args)
+        except _rclpy.RCLError:
+            if self.context.ok():
+                raise
 
     # --- life cycle -------------------------------------------------------------------------
 

@@ -53,8 +53,8 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   'modal model of the secondary structure, loaded at start-up and on change',
                   f"'{DEFAULT_MODEL}'"),
     ParameterSpec('psd', DEFAULT_PSD,
-                  'base acceleration PSD: a preset, a CSV file [Hz, g^2/Hz] or breakpoints '
-                  "'F:S,F:S' [Hz:g^2/Hz], log-log between them",
+                  'base acceleration PSD [g^2/Hz]: a preset, a CSV file (Hz, g^2/Hz) or '
+                  "breakpoints 'F:S,F:S' (Hz:g^2/Hz), log-log between them",
                   f"one of {', '.join(PRESET_NAMES)}, a CSV path or 'F:S,F:S'"),
     ParameterSpec('damping_ratio', DEFAULT_DAMPING_RATIO,
                   'modal viscous damping ratio zeta [-] (Q = 1 / (2 zeta)) used when a request '

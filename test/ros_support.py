@@ -1,0 +1,174 @@
+"""Helpers of the ROS tests: an isolated graph, in-process executors, node subprocesses.
+
+Importing this module fixes the environment for every rclpy context the tests create and
+every node process they start: loopback discovery only and a domain id derived from the
+test run's pid, so that concurrent runs on one machine do not see each other.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+from randvib_interfaces.action import Sweep
+from randvib_interfaces.srv import EvaluateComponent
+import rclpy
+from rclpy.action import ActionClient
+from rclpy.context import Context
+from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+from randvib_ros.node.server import latched_qos
+
+# Read by rcl when a context is initialised (not at import), inherited by child processes.
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ['ROS_DOMAIN_ID'] = str(1 + os.getpid() % 100)
+os.environ.pop('ROS_LOCALHOST_ONLY', None)
+os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
+
+ROOT = Path(__file__).resolve().parents[1]
+TIMEOUT_S = 15.0
+
+
+@contextlib.contextmanager
+def ros_context():
+    """A fresh, initialised rclpy context without signal handlers."""
+    context = Context()
+    rclpy.init(args=['test'], context=context, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        yield context
+    finally:
+        context.try_shutdown()
+
+
+@contextlib.contextmanager
+def spinning(node, threads: int = 4):
+    """Spin `node` on a multi-threaded executor in a background thread."""
+    executor = MultiThreadedExecutor(num_threads=threads, context=node.context)
+    executor.add_node(node)
+    thread = threading.Thread(target=executor.spin, daemon=True)
+    thread.start()
+    try:
+        yield executor
+    finally:
+        executor.shutdown()
+        thread.join(timeout=TIMEOUT_S)
+
+
+class Client:
+    """A client node on its own single-threaded executor, spun by the calling thread."""
+
+    def __init__(self, context, target: str = '/randvib', name: str = 'test_client'):
+        self.node = Node(f'{name}_{os.getpid()}_{id(self) % 100000}', context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.target = target.rstrip('/')
+        self.evaluate = self.node.create_client(EvaluateComponent,
+                                                f'{self.target}/evaluate_component')
+        self.sweep = ActionClient(self.node, Sweep, f'{self.target}/sweep')
+
+    def wait_ready(self, timeout_s: float = TIMEOUT_S) -> None:
+        """Wait for the evaluate service and the sweep action server."""
+        assert self.evaluate.wait_for_service(timeout_sec=timeout_s), 'no evaluate service'
+        assert self.sweep.wait_for_server(timeout_sec=timeout_s), 'no sweep action server'
+
+    def wait(self, future, timeout_s: float = TIMEOUT_S):
+        """Spin until `future` completes; its result."""
+        self.executor.spin_until_future_complete(future, timeout_sec=timeout_s)
+        assert future.done(), f'no answer in {timeout_s} s'
+        return future.result()
+
+    def call(self, timeout_s: float = TIMEOUT_S, **fields) -> EvaluateComponent.Response:
+        """One evaluate request with these fields."""
+        return self.wait(self.evaluate.call_async(EvaluateComponent.Request(**fields)),
+                         timeout_s)
+
+    def send_goal(self, feedback: list | None = None, **fields):
+        """Send a sweep goal; its accepted goal handle. Feedback messages go to `feedback`."""
+        callback = None if feedback is None else (lambda m: feedback.append(m.feedback))
+        handle = self.wait(self.sweep.send_goal_async(Sweep.Goal(**fields),
+                                                      feedback_callback=callback))
+        assert handle.accepted
+        return handle
+
+    def spin_for(self, seconds: float) -> None:
+        """Process callbacks for `seconds`."""
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=min(0.05, max(0.0, end - time.monotonic())))
+
+    def spin_until(self, condition, timeout_s: float = TIMEOUT_S) -> bool:
+        """Process callbacks until `condition()` holds or `timeout_s` passes."""
+        end = time.monotonic() + timeout_s
+        while not condition() and time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.05)
+        return bool(condition())
+
+    def latest(self, message_type, topic: str, timeout_s: float = TIMEOUT_S):
+        """Subscribe transient-local to `topic` now; the first message delivered."""
+        got = []
+        subscription = self.node.create_subscription(message_type, topic, got.append,
+                                                     latched_qos())
+        try:
+            assert self.spin_until(lambda: got, timeout_s), f'nothing on {topic}'
+        finally:
+            self.node.destroy_subscription(subscription)
+        return got[0]
+
+    def close(self) -> None:
+        """Destroy the node and its executor."""
+        self.sweep.destroy()
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+def node_command(*ros_args: str) -> list[str]:
+    """The command line of a node process, with `ros_args` after --ros-args."""
+    command = [sys.executable, '-m', 'randvib_ros.node.server']
+    return command + (['--ros-args', *ros_args] if ros_args else [])
+
+
+def child_env() -> dict:
+    """This process's environment with the source tree first on PYTHONPATH."""
+    path = os.environ.get('PYTHONPATH', '')
+    return {**os.environ, 'PYTHONPATH': os.pathsep.join(p for p in (str(ROOT), path) if p)}
+
+
+class Process:
+    """A subprocess (a node, a launcher, a tool) with its output captured to a file."""
+
+    def __init__(self, command: list[str], log_path: Path):
+        self.log_path = log_path
+        self._log = open(log_path, 'w')
+        self.popen = subprocess.Popen(command, stdout=self._log, stderr=subprocess.STDOUT,
+                                      stdin=subprocess.DEVNULL, env=child_env(), cwd=ROOT)
+
+    @property
+    def pid(self) -> int:
+        """Process id."""
+        return self.popen.pid
+
+    def output(self) -> str:
+        """Everything it printed so far."""
+        return self.log_path.read_text()
+
+    def stop(self, sig: int = signal.SIGINT, timeout_s: float = TIMEOUT_S) -> int:
+        """Send `sig` by PID and wait for the exit; the exit status (killed if it hangs)."""
+        if self.popen.poll() is None:
+            self.popen.send_signal(sig)
+        try:
+            return self.popen.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            self.popen.kill()
+            self.popen.wait()
+            raise AssertionError(f'pid {self.pid} ignored signal {sig} for {timeout_s} s:\n'
+                                 f'{self.output()}') from None
+        finally:
+            self._log.close()

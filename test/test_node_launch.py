@@ -1,0 +1,120 @@
+"""Launch files (parsing, command lines) and a node started from a params file."""
+
+import os
+import signal
+import sys
+
+import pytest
+from rcl_interfaces.srv import GetParameters
+from ros_support import ROOT, Client, Process, ros_context
+from ros_support import node_command as node_process_command
+import yaml
+
+from randvib_ros.core.analysis import evaluate_component
+from randvib_ros.core.errors import InputError
+from randvib_ros.io.psd_files import resolve_psd
+from randvib_ros.node.convert import response_from_load
+from randvib_ros.node.launch import load_launch, node_command, parse_launch
+
+
+def node(**fields):
+    return {'node': {'pkg': 'randvib_ros', 'exec': 'randvib_node', **fields}}
+
+
+def test_example_launch_file():
+    nodes = load_launch(str(ROOT / 'launch' / 'two_trusses.yaml'))
+    assert [n.full_name for n in nodes] == ['/truss_a/randvib', '/truss_b/randvib']
+    assert nodes[0].params == [{'psd': 'paper', 'damping_ratio': 0.05}]
+    assert nodes[1].params == [{'psd': 'gevs-qual', 'modes': 'auto'}]
+
+
+def test_params_keep_their_order_and_types(tmp_path):
+    params_file = tmp_path / 'p.yaml'
+    params_file.write_text('/**:\n  ros__parameters:\n    psd: gevs-qual\n')
+    params = [{'name': 'damping_ratio', 'value': 1}, {'from': str(params_file)},
+              {'name': 'modes', 'value': 'auto'}, {'name': 'method', 'value': 'paper'}]
+    spec, = parse_launch({'launch': [node(namespace='/a/b/', name='n1', param=params,
+                                          ros_args='--log-level warn')]})
+    assert spec.full_name == '/a/b/n1' and spec.label == 'a/b/n1'
+    assert spec.params == [{'damping_ratio': 1.0}, str(params_file),
+                           {'modes': 'auto', 'method': 'paper'}]
+    assert isinstance(spec.params[0]['damping_ratio'], float)      # the parameter is a double
+    command = node_command(spec, str(tmp_path))
+    assert command[:4] == [sys.executable, '-m', 'randvib_ros.node.server', '--ros-args']
+    assert command[4:8] == ['-r', '__node:=n1', '-r', '__ns:=/a/b']
+    files = [command[i + 1] for i, arg in enumerate(command) if arg == '--params-file']
+    assert files[1] == str(params_file)
+    assert yaml.safe_load(open(files[0])) == {'/a/b/n1': {'ros__parameters':
+                                                          {'damping_ratio': 1.0}}}
+    assert yaml.safe_load(open(files[2])) == {'/a/b/n1': {'ros__parameters':
+                                                          {'modes': 'auto', 'method': 'paper'}}}
+    assert command[-2:] == ['--log-level', 'warn']
+
+
+def test_find_pkg_share_substitution():
+    spec, = parse_launch({'launch': [node(param=[
+        {'from': '$(find-pkg-share randvib_interfaces)/package.xml'}])]})
+    assert os.path.isfile(spec.params[0]) and spec.params[0].endswith(
+        os.path.join('share', 'randvib_interfaces', 'package.xml'))
+    assert spec.full_name == '/randvib'
+
+
+@pytest.mark.parametrize('data, match', [
+    ([], "launch file must hold a list under 'launch'"),
+    ({'launch': []}, 'launch file must start at least one node'),
+    ({'launch': [{'include': {'file': 'x.yaml'}}]}, "launch entry 1 must be a 'node'"),
+    ({'launch': [node(remap=[])]}, "launch entry 1 keys must be among .*, got 'remap'"),
+    ({'launch': [{'node': {'pkg': 'demo_nodes_py', 'exec': 'talker'}}]},
+     "launch entry 1 must run pkg randvib_ros exec randvib_node, got 'demo_nodes_py'"),
+    ({'launch': [node(param=[{'name': 'psd'}])]}, 'param entries must be'),
+    ({'launch': [node(namespace='x'), node(namespace='/x/')]},
+     "launch nodes must have distinct names, got '/x/randvib' twice"),
+    ({'launch': [node(param=[{'from': '$(find-pkg-share no_such_package)/a.yaml'}])]},
+     "find-pkg-share must name an installed package, got 'no_such_package'"),
+])
+def test_bad_launch_files_are_refused(data, match):
+    with pytest.raises(InputError, match=match):
+        parse_launch(data)
+
+
+def test_unreadable_launch_file(tmp_path):
+    with pytest.raises(InputError, match='launch file must be readable'):
+        load_launch(str(tmp_path / 'missing.yaml'))
+    broken = tmp_path / 'broken.yaml'
+    broken.write_text('launch: [\n')
+    with pytest.raises(InputError, match='launch file must be YAML'):
+        load_launch(str(broken))
+    spec, = parse_launch({'launch': [node(param=[{'from': str(tmp_path / 'none.yaml')}])]})
+    with pytest.raises(InputError, match='param from must be a readable file'):
+        node_command(spec, str(tmp_path))
+
+
+def test_node_starts_from_params_files(tmp_path, truss):
+    override = tmp_path / 'override.yaml'
+    override.write_text('/pf/randvib:\n  ros__parameters:\n    psd: gevs-acceptance\n'
+                        '    damping_ratio: 0.03\n')
+    process = Process(node_process_command('-r', '__ns:=/pf', '--params-file',
+                                           str(ROOT / 'config' / 'randvib.yaml'),
+                                           '--params-file', str(override)),
+                      tmp_path / 'node.log')
+    try:
+        with ros_context() as context:
+            client = Client(context, target='/pf/randvib')
+            try:
+                client.wait_ready()
+                getter = client.node.create_client(GetParameters, '/pf/randvib/get_parameters')
+                assert getter.wait_for_service(timeout_sec=10)
+                names = ['model', 'psd', 'damping_ratio', 'modes', 'method']
+                values = client.wait(getter.call_async(GetParameters.Request(names=names)))
+                got = [v.string_value if v.type == 4 else v.double_value for v in values.values]
+                assert got == ['builtin:paper_truss', 'gevs-acceptance', 0.03, 'all', 'modal']
+                response = client.call(node_id=8, direction='x', hard_mounted_frequency=144.4,
+                                       mass_ratio=0.001)
+                load = evaluate_component(truss, resolve_psd('gevs-acceptance'), node_id=8,
+                                          direction='x', hard_mounted_frequency_hz=144.4,
+                                          mass_ratio=0.001, damping=0.03)
+                assert response == response_from_load(load)
+            finally:
+                client.close()
+    finally:
+        assert process.stop(signal.SIGINT) == 0, process.output()
