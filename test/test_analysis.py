@@ -53,7 +53,7 @@ def evaluate(truss, psd, **changes):
     (dict(excitation='sideways'), r'excitation_direction must be x, y, z, a combination'),
     (dict(damping=0.0), r'damping_ratio must be in \(0, 1\), got 0.0'),
     (dict(damping=1.2), r'damping_ratio must be in \(0, 1\), got 1.2'),
-    (dict(method='exact'), r"method must be one of modal, paper, got 'exact'"),
+    (dict(method='exact'), r"method must be one of modal, paper, receptance, got 'exact'"),
     (dict(modes='lots'), r"modes must be 'all', 'auto' or 1-based mode numbers"),
 ])
 def test_bad_requests_name_field_rule_and_value(truss, paper_psd, changes, message):
@@ -99,7 +99,7 @@ def test_mass_and_ratio_give_the_same_answer(truss, paper_psd):
 
 def test_sigma_is_the_integral_of_the_component_psd(truss, paper_psd):
     load = evaluate(truss, paper_psd)
-    component, mount, bare, _ = transfers(truss, load.case)
+    component, mount, bare, _ = transfers(load.case)
     for transfer, sigma in ((component, load.sigma), (mount, load.interface_sigma),
                             (bare, load.bare_sigma)):
         numeric = integrate_adaptive(lambda f, h=transfer: np.abs(h(f)[0]) ** 2 * paper_psd(f),
@@ -119,7 +119,7 @@ def test_eq26_interface_psd_dips_at_the_component_frequency(truss, paper_psd):
 
 def test_miles_uses_the_bare_mount_psd_at_fc(truss, paper_psd):
     load = evaluate(truss, paper_psd)
-    _, _, bare, _ = transfers(truss, load.case)
+    _, _, bare, _ = transfers(load.case)
     s_yc = abs(bare([144.4])[0, 0]) ** 2 * paper_psd(144.4)
     assert load.miles_sigma == pytest.approx(miles_rms(144.4, s_yc, 10.0), rel=1e-14)
     assert load.miles_ratio == pytest.approx(load.miles_sigma / load.sigma)

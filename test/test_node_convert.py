@@ -53,7 +53,7 @@ def test_defaults_are_the_design_defaults(defaults):
     ('modes', '1-x', r"^modes must be 'all', 'auto' or 1-based mode numbers"),
     ('modes', '1-25', r'^modes must be 1-based mode numbers from 1 to 24 '
                       r"\(builtin:paper_truss\), got '1-25'"),
-    ('method', 'exact', r"^method must be one of modal, paper, got 'exact'"),
+    ('method', 'exact', r"^method must be one of modal, paper, receptance, got 'exact'"),
 ])
 def test_bad_parameters_are_refused_with_a_reason(name, value, match):
     with pytest.raises(RandvibError, match=match):

@@ -11,17 +11,17 @@ import numpy as np
 
 from randvib_ros.core.coupled import (
     METHODS,
-    CoupledModes,
     bare_transfer,
     component_transfer,
     solve_coupled,
 )
 from randvib_ros.core.damping import DEFAULT_DAMPING_RATIO, Damping, as_damping
-from randvib_ros.core.errors import require
+from randvib_ros.core.errors import InputError, require, show
 from randvib_ros.core.estimates import expected_peak_factor, miles_rms
 from randvib_ros.core.excitation import parse_axis, parse_excitation
 from randvib_ros.core.modal import ModalModel, ModeSelection, select_modes
 from randvib_ros.core.psd import PsdSpec
+from randvib_ros.core.receptance import ReceptanceTransfer
 from randvib_ros.core.spectral import ModalTransfer, spectral_moment
 
 POINTS_PER_OCTAVE = 48
@@ -39,9 +39,9 @@ class RandvibWarning(UserWarning):
 
 
 @dataclass(frozen=True)
-class ComponentCase:
+class Placement:
     """
-    A validated component request.
+    Where and how components are evaluated: one node and direction of one structure.
 
     Attributes
     ----------
@@ -53,18 +53,20 @@ class ComponentCase:
         Row of the model's mode shapes for that node and axis.
     excitation : (n_inputs, 3) float
         Unit vectors of the uncorrelated base inputs.
-    component_mass : float
-        m_c [kg].
-    mass_ratio : float
-        m_c / total structure mass [-].
-    hard_mounted_frequency_hz : float
-        f_c [Hz].
     damping : Damping
         Modal damping.
     selection : ModeSelection
         Structure modes kept.
     method : str
-        'modal' or 'paper' (see `randvib_ros.core.coupled.METHODS`).
+        'modal', 'paper' or 'receptance' (see `randvib_ros.core.coupled.METHODS`).
+    structure_freq_hz : (N,) float
+        Kept fixed-base frequencies [Hz].
+    mount_shapes : (N,) float
+        Their shapes at the mounting DOF [kg^-1/2].
+    participation : (N, n_inputs) float
+        Their participation factors along each input, l R [kg^1/2].
+    rigid_motion : (n_inputs,) float
+        Mounting-DOF rigid-body motion per unit base motion [-].
 
     """
 
@@ -72,12 +74,51 @@ class ComponentCase:
     axis: int
     dof: int
     excitation: np.ndarray
-    component_mass: float
-    mass_ratio: float
-    hard_mounted_frequency_hz: float
     damping: Damping
     selection: ModeSelection
     method: str
+    structure_freq_hz: np.ndarray
+    mount_shapes: np.ndarray
+    participation: np.ndarray
+    rigid_motion: np.ndarray
+
+    @property
+    def structure(self) -> tuple:
+        """(frequencies [Hz], mount shapes, participation, rigid motion) of the kept modes."""
+        return (self.structure_freq_hz, self.mount_shapes, self.participation,
+                self.rigid_motion)
+
+
+@dataclass(frozen=True)
+class ComponentCase:
+    """
+    A validated component request: a placement and one component.
+
+    Attributes
+    ----------
+    placement : Placement
+        Node, direction, inputs, modes, damping and method.
+    component_mass : float
+        m_c [kg].
+    mass_ratio : float
+        m_c / total structure mass [-].
+    hard_mounted_frequency_hz : float
+        f_c [Hz].
+
+    """
+
+    placement: Placement
+    component_mass: float
+    mass_ratio: float
+    hard_mounted_frequency_hz: float
+
+    node_id = property(lambda self: self.placement.node_id, doc='Structure node.')
+    axis = property(lambda self: self.placement.axis, doc='Component axis (0, 1, 2).')
+    dof = property(lambda self: self.placement.dof, doc='Row of the mode shapes.')
+    excitation = property(lambda self: self.placement.excitation, doc='Input unit vectors.')
+    damping = property(lambda self: self.placement.damping, doc='Modal damping.')
+    selection = property(lambda self: self.placement.selection, doc='Kept modes.')
+    method = property(lambda self: self.placement.method, doc='Method name.')
 
 
 @dataclass(frozen=True)
@@ -146,6 +187,16 @@ class ComponentLoad:
         return self.miles_sigma / self.sigma if self.sigma > 0 else math.inf
 
     @property
+    def interface_force_rms(self) -> float:
+        """RMS force in the component's connection [N]: m_c times its absolute acceleration."""
+        return self.case.component_mass * self.sigma
+
+    @property
+    def interface_force_psd(self) -> np.ndarray:
+        """PSD of the connection force on `freq_hz` [N^2/Hz], for force-limited testing."""
+        return self.case.component_mass**2 * self.component_psd
+
+    @property
     def modes_used(self) -> list[int]:
         """1-based structure modes kept."""
         return self.case.selection.numbers
@@ -158,54 +209,89 @@ def default_output_grid(psd: PsdSpec) -> np.ndarray:
     return np.geomspace(f_lo, f_hi, count)
 
 
-def resolve_case(model: ModalModel, psd: PsdSpec, *, node_id: int, direction: str,
-                 hard_mounted_frequency_hz: float, component_mass: float | None = None,
-                 mass_ratio: float | None = None, excitation=None,
-                 damping=DEFAULT_DAMPING_RATIO, modes: str | Sequence[int] = 'all',
-                 method: str = 'modal') -> tuple[ComponentCase, list[str]]:
-    """
-    Validate a request against the model; return the case and its warnings.
-
-    Exactly one of `component_mass` [kg] and `mass_ratio` [-] is given (None or 0 means
-    absent, as ROS fields arrive as zero).
-    """
+def resolve_placement(model: ModalModel, psd: PsdSpec, *, node_id: int, direction: str,
+                      excitation=None, damping=DEFAULT_DAMPING_RATIO,
+                      modes: str | Sequence[int] = 'all', method: str = 'modal') -> Placement:
+    """Validate a node, direction, excitation, damping, mode selection and method."""
     axis = parse_axis(direction)
     dof = model.dof_index(int(node_id), axis)
     inputs = parse_excitation(excitation, axis, model.axes)
-    mass_given = component_mass not in (None, 0)
-    ratio_given = mass_ratio not in (None, 0)
+    require(method in METHODS, 'method', f'be one of {", ".join(METHODS)}', method)
+    selection = select_modes(model, modes, axis, inputs, psd.band_hz[1])
+    keep = selection.indices
+    return Placement(
+        node_id=int(node_id), axis=axis, dof=dof, excitation=inputs,
+        damping=as_damping(damping), selection=selection, method=method,
+        structure_freq_hz=model.frequencies_hz[keep], mount_shapes=model.shapes[dof, keep],
+        participation=model.participation[keep] @ inputs.T, rigid_motion=inputs[:, axis])
+
+
+def validate_components(model: ModalModel, psd: PsdSpec, *, hard_mounted_frequency_hz,
+                        component_mass=None, mass_ratio=None
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]:
+    """
+    Check component masses or mass ratios and hard-mounted frequencies.
+
+    Parameters
+    ----------
+    model : ModalModel
+        Gives the total mass [kg] that mass ratios refer to.
+    psd : PsdSpec
+        Its band [Hz] decides the out-of-band warning.
+    hard_mounted_frequency_hz : float or array
+        f_c [Hz], finite and positive.
+    component_mass, mass_ratio : float or array, optional
+        m_c [kg] or mu [-]: exactly one of the two given and greater than zero (None or 0
+        means absent, as ROS fields arrive as zero); mu at most `MAX_MASS_RATIO`.
+
+    Returns
+    -------
+    (component_mass, mass_ratio, fc_hz, warnings)
+        Float arrays [kg], [-], [Hz] and the warning texts.
+
+    """
+    mass_given = not _absent(component_mass)
+    ratio_given = not _absent(mass_ratio)
     require(mass_given != ratio_given, 'component_mass or mass_ratio',
             'be given, exactly one of the two greater than zero',
             {'component_mass': component_mass, 'mass_ratio': mass_ratio})
     total = model.total_mass
     if mass_given:
-        require(_finite_positive(component_mass), 'component_mass',
-                'be finite and positive [kg]', component_mass)
-        mass = float(component_mass)
+        mass = _finite_positive(component_mass, 'component_mass', '[kg]')
         ratio = mass / total
-        require(ratio <= MAX_MASS_RATIO, 'component_mass',
-                f'be at most {MAX_MASS_RATIO:g} x the structure mass ({total:.4g} kg)', mass)
+        if np.any(ratio > MAX_MASS_RATIO):
+            require(False, 'component_mass',
+                    f'be at most {MAX_MASS_RATIO:g} x the structure mass ({total:.4g} kg)',
+                    _first(mass, ratio > MAX_MASS_RATIO))
     else:
-        require(_finite_positive(mass_ratio) and mass_ratio <= MAX_MASS_RATIO, 'mass_ratio',
-                f'be in (0, {MAX_MASS_RATIO:g}] [-]', mass_ratio)
-        ratio = float(mass_ratio)
+        ratio = _finite_positive(mass_ratio, 'mass_ratio', '[-]', MAX_MASS_RATIO)
         mass = ratio * total
-    require(_finite_positive(hard_mounted_frequency_hz), 'hard_mounted_frequency',
-            'be finite and positive [Hz]', hard_mounted_frequency_hz)
-    require(method in METHODS, 'method', f'be one of {", ".join(METHODS)}', method)
-    fc = float(hard_mounted_frequency_hz)
-    case = ComponentCase(
-        node_id=int(node_id), axis=axis, dof=dof, excitation=inputs,
-        component_mass=mass, mass_ratio=ratio, hard_mounted_frequency_hz=fc,
-        damping=as_damping(damping),
-        selection=select_modes(model, modes, axis, inputs, psd.band_hz[1]),
-        method=method)
+    fc = _finite_positive(hard_mounted_frequency_hz, 'hard_mounted_frequency', '[Hz]')
     notes = []
     f_lo, f_hi = psd.band_hz
-    if not f_lo <= fc <= f_hi:
-        notes.append(f'hard_mounted_frequency {fc:g} Hz lies outside the PSD band '
-                     f"{f_lo:g}-{f_hi:g} Hz: Miles' estimate is zero there")
-    return case, notes
+    outside = (fc < f_lo) | (fc > f_hi)
+    if outside.any():
+        notes.append(f'hard_mounted_frequency {_first(fc, outside):g} Hz lies outside the PSD '
+                     f"band {f_lo:g}-{f_hi:g} Hz: Miles' estimate is zero there")
+    return mass, ratio, fc, notes
+
+
+def resolve_case(model: ModalModel, psd: PsdSpec, *, hard_mounted_frequency_hz: float,
+                 component_mass: float | None = None, mass_ratio: float | None = None,
+                 **placement) -> tuple[ComponentCase, list[str]]:
+    """
+    Validate a one-component request against the model; return the case and its warnings.
+
+    `placement` holds node_id, direction, excitation, damping, modes and method (see
+    `resolve_placement`); the component is checked by `validate_components`.
+    """
+    where = resolve_placement(model, psd, **placement)
+    mass, ratio, fc, notes = validate_components(
+        model, psd, hard_mounted_frequency_hz=hard_mounted_frequency_hz,
+        component_mass=component_mass, mass_ratio=mass_ratio)
+    require(mass.ndim == 0 and fc.ndim == 0, 'hard_mounted_frequency and mass',
+            'be single numbers for one component', (fc.shape, mass.shape))
+    return ComponentCase(where, float(mass), float(ratio), float(fc)), notes
 
 
 def evaluate_component(model: ModalModel, psd: PsdSpec, *, freq_hz=None,
@@ -235,11 +321,11 @@ def evaluate_component(model: ModalModel, psd: PsdSpec, *, freq_hz=None,
     """
     case, notes = resolve_case(model, psd, **request)
     grid = default_output_grid(psd) if freq_hz is None else _check_grid(freq_hz)
-    component, mount, bare, coupled = transfers(model, case)
+    component, mount, bare, coupled = transfers(case)
     fc = case.hard_mounted_frequency_hz
 
-    mean_square = spectral_moment(component, psd).sum()
-    second_moment = spectral_moment(component, psd, order=2).sum()
+    mean_square = response_moment(component, psd)
+    second_moment = response_moment(component, psd, order=2)
     crossing_rate = math.sqrt(second_moment / mean_square) if mean_square > 0 else 0.0
     bare_at_fc = float((np.abs(bare([fc])[:, 0]) ** 2).sum() * psd(fc))
     coupled_freq = coupled.frequencies_hz
@@ -252,8 +338,8 @@ def evaluate_component(model: ModalModel, psd: PsdSpec, *, freq_hz=None,
     return ComponentLoad(
         case=case,
         sigma=math.sqrt(mean_square),
-        interface_sigma=math.sqrt(spectral_moment(mount, psd).sum()),
-        bare_sigma=math.sqrt(spectral_moment(bare, psd).sum()),
+        interface_sigma=math.sqrt(response_moment(mount, psd)),
+        bare_sigma=math.sqrt(response_moment(bare, psd)),
         miles_sigma=miles_rms(fc, bare_at_fc, case.damping.quality_factor(fc)),
         zero_crossing_rate_hz=crossing_rate,
         peak_factor=expected_peak_factor(crossing_rate, duration_s),
@@ -268,20 +354,32 @@ def evaluate_component(model: ModalModel, psd: PsdSpec, *, freq_hz=None,
     )
 
 
-def transfers(model: ModalModel, case: ComponentCase
-              ) -> tuple[ModalTransfer, ModalTransfer, ModalTransfer, CoupledModes]:
-    """Component, coupled-mount and bare-mount transfers (per input), and the coupled modes."""
-    keep = case.selection.indices
-    structure_freq = model.frequencies_hz[keep]
-    phi = model.shapes[case.dof, keep]
-    participation = model.participation[keep] @ case.excitation.T      # (N, n_inputs)
-    rigid = case.excitation[:, case.axis]
-    coupled = solve_coupled(structure_freq, phi, participation, rigid, case.component_mass,
-                            case.hard_mounted_frequency_hz)
-    component, mount = component_transfer(coupled, case.damping, case.method,
-                                          case.hard_mounted_frequency_hz)
-    bare = bare_transfer(structure_freq, phi, participation, rigid, case.damping)
+def transfers(case: ComponentCase) -> tuple:
+    """
+    Transfer functions of a case (component, coupled mount, bare mount) and its coupled modes.
+
+    Each transfer is called with frequencies [Hz] and returns (n_inputs, n) complex; the
+    component and mount ones are `ModalTransfer` for 'modal' and 'paper' and
+    `ReceptanceTransfer` for 'receptance' (see `response_moment`).
+    """
+    where = case.placement
+    fc = case.hard_mounted_frequency_hz
+    coupled = solve_coupled(*where.structure, case.component_mass, fc)
+    bare = bare_transfer(*where.structure, where.damping)
+    if where.method == 'receptance':
+        component, mount = (ReceptanceTransfer(where.structure, where.damping,
+                                               case.component_mass, fc, part)
+                            for part in ('component', 'mount'))
+    else:
+        component, mount = component_transfer(coupled, where.damping, where.method, fc)
     return component, mount, bare, coupled
+
+
+def response_moment(transfer, psd: PsdSpec, order: int = 0) -> float:
+    """Int f^order |H|^2 S df [(m/s^2)^2 Hz^order], summed over the uncorrelated inputs."""
+    if isinstance(transfer, ReceptanceTransfer):
+        return transfer.moment(psd, order)
+    return float(spectral_moment(transfer, psd, order).sum())
 
 
 def _response_psd(transfer: ModalTransfer, grid: np.ndarray, input_psd: np.ndarray) -> np.ndarray:
@@ -289,11 +387,31 @@ def _response_psd(transfer: ModalTransfer, grid: np.ndarray, input_psd: np.ndarr
     return (np.abs(transfer(grid)) ** 2).sum(axis=0) * input_psd
 
 
-def _finite_positive(value) -> bool:
+def _absent(value) -> bool:
+    """None or a scalar zero: a field left at its ROS default."""
+    return value is None or (np.ndim(value) == 0 and value == 0)
+
+
+def _finite_positive(value, field: str, unit: str, upper: float | None = None) -> np.ndarray:
+    """`value` as a float array, every element finite, positive (and at most `upper`)."""
     try:
-        return math.isfinite(float(value)) and float(value) > 0
+        array = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        return False
+        raise InputError(f'{field} must be a number {unit}, got {show(value)}') from None
+    ok = np.isfinite(array) & (array > 0)
+    if upper is not None:
+        ok &= array <= upper
+    rule = (f'be in (0, {upper:g}] {unit}' if upper is not None
+            else f'be finite and positive {unit}')
+    if array.size == 0 or not np.all(ok):
+        require(False, field, rule, _first(array, ~ok) if array.size else value)
+    return array
+
+
+def _first(values: np.ndarray, mask: np.ndarray):
+    """The first element of `values` where `mask` holds (values itself for a scalar)."""
+    values = np.asarray(values)
+    return values.item() if values.ndim == 0 else values[np.asarray(mask)][0]
 
 
 def _check_grid(freq_hz) -> np.ndarray:

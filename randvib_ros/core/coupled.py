@@ -26,7 +26,7 @@ from randvib_ros.core.damping import Damping
 from randvib_ros.core.errors import show
 from randvib_ros.core.spectral import ModalTransfer
 
-METHODS = ('modal', 'paper')
+METHODS = ('modal', 'paper', 'receptance')
 """Named ways of turning the coupled response into accelerations.
 
 'modal' (the default): absolute accelerations taken directly from the coupled modal
@@ -40,6 +40,10 @@ delta, and the mounting-point acceleration from Eq. 24 (hence Eq. 26). The dashp
 2 zeta omega_c m_c is not the damping that uniform modal damping puts between the component
 and its mount, so this differs from 'modal' by 0.2-0.6 % on the paper's cases and more for
 heavy, soft-mounted components.
+
+'receptance': the rank-one coupling of `randvib_ros.core.receptance`, with the structure's
+fixed-base modes and the component's dashpot damped separately; its cost per component does
+not grow with the number of modes.
 """
 
 

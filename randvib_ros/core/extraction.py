@@ -21,6 +21,7 @@ import warnings
 import numpy as np
 import scipy.linalg
 import scipy.sparse as sp
+from scipy.sparse import csgraph
 import scipy.sparse.linalg as spla
 
 from randvib_ros.core.errors import ModelError
@@ -39,6 +40,9 @@ COMPLETENESS_THRESHOLD = 0.9
 
 SYMMETRY_TOLERANCE = 1e-8
 """Largest accepted max|A - A^T| / max|A| of the stiffness and mass matrices [-]."""
+
+NESTED_DISSECTION_MIN = 20000
+"""Free-DOF count above which the stiffness is ordered by nested dissection (else MMD)."""
 
 _SINGULAR = 1e-12
 """Eigenvalues or pivots below this fraction of the largest count as zero [-]."""
@@ -279,7 +283,8 @@ def extract_modes(fe: FeModel, max_frequency_hz: float = math.inf,
     else:
         method = 'shift-invert eigsh'
         count = DEFAULT_MAX_MODES if max_modes is None else max_modes
-        eigenvalues, shapes, complete = _sparse_modes(k_ii, m_ii, lambda_cut, count)
+        eigenvalues, shapes, complete = _sparse_modes(k_ii, m_ii, lambda_cut, count,
+                                                      np.asarray(fe.dof_node_ids)[free])
     if len(eigenvalues) == 0:
         raise ModelError(f'model must have a mode at or below max_frequency_hz = '
                          f'{max_frequency_hz:g} Hz, got a lowest mode of '
@@ -373,13 +378,20 @@ def _dense_modes(k_ii: np.ndarray, m_ii: np.ndarray) -> tuple[np.ndarray, np.nda
     return eigenvalues, shapes
 
 
-def _sparse_modes(k_ii, m_ii, lambda_cut: float, max_modes: int):
+def _sparse_modes(k_ii, m_ii, lambda_cut: float, max_modes: int, node_ids=None):
     """Lowest modes by shift-invert Lanczos about 0: (eigenvalues, shapes, complete)."""
     n_free = k_ii.shape[0]
     k_csc = k_ii.tocsc()
+    perm = None
+    if node_ids is not None and n_free > NESTED_DISSECTION_MIN:
+        perm = dof_nested_dissection(k_ii, node_ids)
     try:
-        lu = spla.splu(k_csc, permc_spec='MMD_AT_PLUS_A',
-                       options={'SymmetricMode': True, 'DiagPivotThresh': 0.0})
+        if perm is None:
+            lu = spla.splu(k_csc, permc_spec='MMD_AT_PLUS_A',
+                           options={'SymmetricMode': True, 'DiagPivotThresh': 0.0})
+        else:
+            lu = spla.splu(k_ii.tocsr()[perm][:, perm].tocsc(), permc_spec='NATURAL',
+                           options={'SymmetricMode': True, 'DiagPivotThresh': 0.0})
     except RuntimeError as exc:
         raise ModelError('stiffness of the free DOFs must be positive definite (the structure '
                          f'must be restrained), got a singular matrix ({exc})') from None
@@ -391,7 +403,14 @@ def _sparse_modes(k_ii, m_ii, lambda_cut: float, max_modes: int):
             raise ModelError('stiffness of the free DOFs must be positive definite (the '
                              f'structure must be restrained), got {int(small.sum())} '
                              f'non-positive pivots (lowest {pivots.min():.3g})')
-    op_inv = spla.LinearOperator((n_free, n_free), matvec=lu.solve, dtype=float)
+    if perm is None:
+        solve = lu.solve
+    else:
+        def solve(rhs):
+            out = np.empty(n_free)
+            out[perm] = lu.solve(np.asarray(rhs, dtype=float).ravel()[perm])
+            return out
+    op_inv = spla.LinearOperator((n_free, n_free), matvec=solve, dtype=float)
     v0 = np.random.default_rng(20260913).standard_normal(n_free)
     limit = min(max_modes, n_free - 1)
     count = min(limit, _FIRST_BLOCK if math.isfinite(lambda_cut) else limit)
@@ -435,6 +454,67 @@ def _check_sparse_modes(eigenvalues, shapes, k_ii, m_ii) -> None:
     if worst > 1e-6:
         raise ModelError(f'eigenvector residuals must be below 1e-6, got {worst:.2g} (the '
                          'matrices may be indefinite)')
+
+
+def dof_nested_dissection(stiffness, node_ids, leaf: int = 16) -> np.ndarray:
+    """
+    Fill-reducing DOF order of a stiffness matrix by nested dissection of its node graph.
+
+    Nodes (the DOFs sharing a node id) are split recursively by a level-structure separator:
+    a breadth-first search from a pseudo-peripheral node, cut at the level holding the
+    median node; each half is ordered before its separator, down to parts of `leaf` nodes.
+    For 2-D and 3-D connected meshes this fills the factor much less than minimum degree
+    once they pass some 1e4 DOFs.
+    """
+    node_ids = np.asarray(node_ids)
+    unique, node_of = np.unique(node_ids, return_inverse=True)
+    incidence = sp.csr_matrix((np.ones(len(node_ids)), (node_of, np.arange(len(node_ids)))),
+                              shape=(len(unique), len(node_ids)))
+    graph = (incidence @ abs(sp.csr_matrix(stiffness)) @ incidence.T).tocsr()
+    graph.setdiag(0)
+    graph.eliminate_zeros()
+    node_order = _nested_dissection(graph, leaf)
+    rank = np.empty(len(unique), dtype=np.int64)
+    rank[node_order] = np.arange(len(unique))
+    return np.lexsort((np.arange(len(node_ids)), rank[node_of]))
+
+
+def _nested_dissection(graph, leaf: int) -> np.ndarray:
+    parts = []
+    pending = [np.arange(graph.shape[0])]
+    # iterative post-order: halves before their separator
+    stack = [(pending[0], False)]
+    while stack:
+        nodes, expanded = stack.pop()
+        if expanded:
+            parts.append(nodes)
+            continue
+        if len(nodes) <= leaf:
+            parts.append(nodes)
+            continue
+        sub = graph[nodes][:, nodes].tocsr()
+        count, labels = csgraph.connected_components(sub, directed=False)
+        if count > 1:
+            for c in reversed(range(count)):
+                stack.append((nodes[labels == c], False))
+            continue
+        level = _bfs_levels(sub, 0)
+        level = _bfs_levels(sub, int(np.argmax(level)))
+        cumulative = np.cumsum(np.bincount(level))
+        cut = int(np.searchsorted(cumulative, len(nodes) / 2))
+        if cut == 0 or cut >= len(cumulative) - 1:
+            parts.append(nodes)
+            continue
+        stack.append((nodes[level == cut], True))
+        stack.append((nodes[level > cut], False))
+        stack.append((nodes[level < cut], False))
+    return np.concatenate(parts)
+
+
+def _bfs_levels(graph, start: int) -> np.ndarray:
+    """Breadth-first level of every vertex of a connected graph from `start`."""
+    distance = csgraph.shortest_path(graph, directed=False, unweighted=True, indices=start)
+    return distance.astype(np.int64)
 
 
 def _reachable_mass(m_ii, coupling: np.ndarray, rigid_body_mass: np.ndarray) -> np.ndarray:

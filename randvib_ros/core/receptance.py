@@ -85,14 +85,16 @@ def quadrature_grid(psd: PsdSpec, zeta_min: float) -> tuple[np.ndarray, np.ndarr
     return f.ravel(), w.ravel()
 
 
-def mount_receptance(structure_freq_hz: np.ndarray, mount_shapes: np.ndarray,
-                     participation: np.ndarray, rigid_motion: np.ndarray, damping: Damping,
-                     psd: PsdSpec, zeta_min: float) -> MountReceptance:
+def mount_functions(freq_hz, structure_freq_hz: np.ndarray, mount_shapes: np.ndarray,
+                    participation: np.ndarray, rigid_motion: np.ndarray,
+                    damping: Damping) -> tuple[np.ndarray, np.ndarray]:
     """
-    Tabulate A(f) and G(f) of the mounting DOF on the quadrature grid.
+    A(f) per input (n_inputs, F) and G(f) (F,) [1/kg] of the bare structure's mounting DOF.
 
     Parameters
     ----------
+    freq_hz : (F,) float
+        Frequencies [Hz].
     structure_freq_hz : (N,) float
         Kept fixed-base frequencies [Hz].
     mount_shapes : (N,) float
@@ -103,20 +105,74 @@ def mount_receptance(structure_freq_hz: np.ndarray, mount_shapes: np.ndarray,
         t [-].
     damping : Damping
         Modal damping of the structure's modes.
-    psd : PsdSpec
-        Input spectrum [(m/s^2)^2/Hz], folded into the weights.
-    zeta_min : float
-        Smallest damping ratio anywhere in the problem [-], which sets the grid.
 
     """
-    f, w = quadrature_grid(psd, zeta_min)
+    f = np.asarray(freq_hz, float)
     fk = np.asarray(structure_freq_hz, float)[:, None]
     zk = damping.at(fk)
     modal = f**2 / (fk**2 - f**2 + 2j * zk * fk * f)                   # (N, F)
     phi = np.asarray(mount_shapes, float)
     base = np.asarray(rigid_motion, float)[:, None] + (phi[:, None] * participation).T @ modal
-    accelerance = -(phi**2) @ modal
+    return base, -(phi**2) @ modal
+
+
+def mount_receptance(structure_freq_hz: np.ndarray, mount_shapes: np.ndarray,
+                     participation: np.ndarray, rigid_motion: np.ndarray, damping: Damping,
+                     psd: PsdSpec, zeta_min: float) -> MountReceptance:
+    """
+    Tabulate A(f) and G(f) of the mounting DOF on the quadrature grid of `psd`.
+
+    `zeta_min` [-] is the smallest damping ratio anywhere in the problem, which sets the
+    grid; the other arguments are those of `mount_functions`.
+    """
+    f, w = quadrature_grid(psd, zeta_min)
+    base, accelerance = mount_functions(f, structure_freq_hz, mount_shapes, participation,
+                                        rigid_motion, damping)
     return MountReceptance(freq_hz=f, weights=w * psd(f), base=base, accelerance=accelerance)
+
+
+@dataclass(frozen=True)
+class ReceptanceTransfer:
+    """
+    One component's (or its mount's) absolute acceleration per base acceleration.
+
+    Attributes
+    ----------
+    structure : tuple
+        (structure_freq_hz, mount_shapes, participation, rigid_motion) as for
+        `mount_functions`.
+    damping : Damping
+        Structure modal damping and the component's dashpot ratio.
+    component_mass : float
+        m_c [kg].
+    component_freq_hz : float
+        f_c [Hz].
+    part : str
+        'component' or 'mount'.
+
+    """
+
+    structure: tuple
+    damping: Damping
+    component_mass: float
+    component_freq_hz: float
+    part: str
+
+    def __call__(self, freq_hz) -> np.ndarray:
+        """Evaluate at `freq_hz` (F,) [Hz]: shape (n_inputs, F) complex."""
+        f = np.asarray(freq_hz, float)
+        base, accelerance = mount_functions(f, *self.structure, self.damping)
+        mount = MountReceptance(f, np.ones_like(f), base, accelerance)
+        component, mount_accel = component_response(mount, [self.component_mass],
+                                                    [self.component_freq_hz], self.damping)
+        return (component if self.part == 'component' else mount_accel)[0]
+
+    def moment(self, psd: PsdSpec, order: int = 0) -> float:
+        """Int f^order |H|^2 S df summed over the inputs, on the quadrature grid."""
+        zeta_min = min(float(np.min(self.damping.at(self.structure[0]))),
+                       float(self.damping.at(self.component_freq_hz)))
+        f, w = quadrature_grid(psd, zeta_min)
+        return float((np.abs(self(f)) ** 2).sum(axis=0) @ (w * f**order * psd(f)))
 
 
 def component_response(mount: MountReceptance, component_mass, component_freq_hz,

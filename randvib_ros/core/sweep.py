@@ -1,16 +1,45 @@
-"""Parametric sweeps over the component's hard-mounted frequency and mass ratio."""
+"""
+Sweeps over the component's hard-mounted frequency and mass, evaluated in batches.
+
+Every (f_c, m_c) point of a placement is independent, so points are evaluated many at once:
+the coupled eigenproblems of a chunk by one batched `numpy.linalg.eigh`, their exact integrals
+by one batched closed form, or, for the 'receptance' method, one array expression on a shared
+quadrature grid. Chunks are sized to a memory budget, so any sweep runs in bounded memory,
+and a progress callback between chunks can cancel.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+import warnings
 
 import numpy as np
 
-from randvib_ros.core.analysis import evaluate_component
-from randvib_ros.core.errors import InputError, require
+from randvib_ros.core.analysis import (
+    Placement,
+    RandvibWarning,
+    resolve_placement,
+    validate_components,
+)
+from randvib_ros.core.coupled import bare_transfer, component_transfer, solve_coupled
+from randvib_ros.core.errors import InputError
+from randvib_ros.core.estimates import miles_rms
 from randvib_ros.core.modal import ModalModel
 from randvib_ros.core.psd import PsdSpec
+from randvib_ros.core.receptance import component_mean_square, mount_receptance
+from randvib_ros.core.spectral import spectral_moment
+
+CHUNK_BYTES = 64 << 20
+"""Working memory a chunk of points may use [bytes]."""
+
+ENVELOPE_FC_RTOL = 1e-3
+"""Relative accuracy of the f_c located for each envelope maximum [-]."""
+
+ENVELOPE_CANDIDATES = 3
+"""Local maxima of the grid refined per mass, largest first [-]."""
+
+Progress = Callable[[int, int], bool]
 
 
 class SweepCancelled(Exception):
@@ -20,7 +49,7 @@ class SweepCancelled(Exception):
 @dataclass(frozen=True)
 class SweepGrid:
     """
-    sigma over a grid of f_c x mu for one placement.
+    sigma over a grid of f_c x mu for one placement, with its refined envelope.
 
     Attributes
     ----------
@@ -33,9 +62,16 @@ class SweepGrid:
     sigma : (n_mu, n_fc) float
         RMS absolute acceleration of the component [m/s^2].
     miles_sigma : (n_mu, n_fc) float
-        Miles' estimate on the bare mount PSD [m/s^2].
+        Miles' estimate on the bare mount PSD [m/s^2] (the same for every mass).
+    envelope_sigma : (n_mu,) float
+        Largest sigma over f_c within the grid's range, per mass [m/s^2], located by local
+        refinement to `ENVELOPE_FC_RTOL`, not on the grid.
+    envelope_fc_hz : (n_mu,) float
+        f_c of that maximum [Hz].
     modes_used : list of int
         1-based structure modes kept.
+    method : str
+        Method name.
 
     """
 
@@ -44,64 +80,195 @@ class SweepGrid:
     component_mass: np.ndarray
     sigma: np.ndarray
     miles_sigma: np.ndarray
+    envelope_sigma: np.ndarray
+    envelope_fc_hz: np.ndarray
     modes_used: list[int]
+    method: str
 
-    @property
-    def envelope_sigma(self) -> np.ndarray:
-        """Largest sigma over the f_c grid, per mu [m/s^2]."""
-        return self.sigma.max(axis=1)
 
-    @property
-    def envelope_fc_hz(self) -> np.ndarray:
-        """f_c of the largest sigma on the grid, per mu [Hz]."""
-        return self.fc_hz[np.argmax(self.sigma, axis=1)]
+def component_mean_squares(placement: Placement, psd: PsdSpec, component_mass, fc_hz,
+                           progress: Progress | None = None) -> np.ndarray:
+    """
+    Mean squares of the component's absolute acceleration [(m/s^2)^2] for many components.
+
+    Parameters
+    ----------
+    placement : Placement
+        Node, direction, inputs, modes, damping and method.
+    psd : PsdSpec
+        Base input [(m/s^2)^2/Hz].
+    component_mass, fc_hz : (P,) float
+        m_c [kg] and f_c [Hz] of each point (validated by the caller). A zero mass gives the
+        mu -> 0 limit (the component does not load the structure).
+    progress : callable(done, total) -> bool, optional
+        Called after each chunk; returning False raises `SweepCancelled`.
+
+    Returns
+    -------
+    (P,) float
+
+    """
+    mass = np.atleast_1d(np.asarray(component_mass, float))
+    fc = np.atleast_1d(np.asarray(fc_hz, float))
+    out = np.empty(len(mass))
+    structure = placement.structure
+    n_inputs = len(placement.rigid_motion)
+    light = mass == 0
+    receptance = placement.method == 'receptance' or light.any()
+    if receptance:
+        zeta = placement.damping
+        zeta_min = float(min(np.min(zeta.at(structure[0])), np.min(zeta.at(fc))))
+        mount = mount_receptance(*structure, zeta, psd, zeta_min)
+    if placement.method == 'receptance':
+        per_point = 16 * 8 * len(mount.freq_hz)
+    else:
+        poles = 2 * (len(structure[0]) + 1)
+        per_point = 16 * 4 * n_inputs * poles * poles
+    chunk = max(1, CHUNK_BYTES // per_point)
+    for start in range(0, len(mass), chunk):
+        part = slice(start, start + chunk)
+        m, f = mass[part], fc[part]
+        if placement.method == 'receptance':
+            out[part] = component_mean_square(mount, m, f, placement.damping)
+        else:
+            values = np.empty(len(m))
+            zero = m == 0
+            if zero.any():
+                values[zero] = component_mean_square(mount, m[zero], f[zero], placement.damping)
+            if (~zero).any():
+                coupled = solve_coupled(*structure, m[~zero], f[~zero])
+                component, _ = component_transfer(coupled, placement.damping, placement.method,
+                                                  f[~zero])
+                values[~zero] = spectral_moment(component, psd).sum(axis=-1)
+            out[part] = values
+        done = min(start + chunk, len(mass))
+        if progress is not None and progress(done, len(mass)) is False:
+            raise SweepCancelled(f'sweep cancelled after {done} of {len(mass)} points')
+    return out
+
+
+def miles_sigmas(placement: Placement, psd: PsdSpec, fc_hz) -> np.ndarray:
+    """
+    Miles' equation with the bare mount PSD at each f_c and Q = 1 / (2 zeta) [m/s^2].
+
+    Summed over uncorrelated inputs; zero outside the PSD band.
+    """
+    fc = np.atleast_1d(np.asarray(fc_hz, float))
+    bare = bare_transfer(*placement.structure, placement.damping)
+    s_yc = (np.abs(bare(fc)) ** 2).sum(axis=0) * psd(fc)
+    q = 1.0 / (2.0 * placement.damping.at(fc))
+    return np.array([miles_rms(f, s, qf) for f, s, qf in zip(fc, s_yc, q)])
+
+
+def sigma_function(placement: Placement, psd: PsdSpec) -> Callable:
+    """sigma(component_mass [kg], fc_hz [Hz]) -> [m/s^2] for arrays of points, batched."""
+    def sigma(component_mass, fc_hz):
+        return np.sqrt(component_mean_squares(placement, psd, component_mass, fc_hz))
+    return sigma
+
+
+def refine_maxima(sigma_of: Callable, component_mass: np.ndarray, fc_grid: np.ndarray,
+                  sigma_grid: np.ndarray,
+                  rtol_fc: float = ENVELOPE_FC_RTOL) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Locate max over f_c of sigma for each mass, starting from a grid and zooming in.
+
+    Parameters
+    ----------
+    sigma_of : callable(component_mass, fc_hz) -> values
+        The function maximised, for arrays of points (e.g. `sigma_function`).
+    component_mass : (n_mu,) float
+        Masses [kg] (zero: the mu -> 0 limit).
+    fc_grid : (n_fc,) float
+        Increasing f_c grid [Hz].
+    sigma_grid : (n_mu, n_fc) float
+        sigma on that grid [m/s^2].
+    rtol_fc : float
+        Bracket width at which to stop, relative to f_c [-].
+
+    Returns
+    -------
+    (sigma, fc_hz) : (n_mu,) float each
+        The maxima [m/s^2] and where they lie [Hz]; never below the grid's maximum.
+
+    Notes
+    -----
+    Each of the `ENVELOPE_CANDIDATES` largest local maxima of a row is bracketed by its grid
+    neighbours; nine log-spaced points across every bracket are evaluated in one batch and
+    the bracket shrinks to the neighbours of the best, until it is narrower than `rtol_fc`.
+
+    """
+    best_sigma = sigma_grid.max(axis=1)
+    best_fc = fc_grid[np.argmax(sigma_grid, axis=1)]
+    if len(fc_grid) < 2:
+        return best_sigma, best_fc
+    rows, lo, hi = [], [], []
+    padded = np.pad(sigma_grid, ((0, 0), (1, 1)), constant_values=-np.inf)
+    for i, row in enumerate(sigma_grid):
+        peaks = np.flatnonzero((row >= padded[i, :-2]) & (row >= padded[i, 2:]))
+        for k in peaks[np.argsort(row[peaks])[::-1][:ENVELOPE_CANDIDATES]]:
+            rows.append(i)
+            lo.append(fc_grid[max(k - 1, 0)])
+            hi.append(fc_grid[min(k + 1, len(fc_grid) - 1)])
+    rows, lo, hi = np.array(rows), np.array(lo), np.array(hi)
+    while len(rows):
+        points = np.geomspace(lo, hi, 9, axis=1)                         # (C, 9)
+        sigma = sigma_of(np.repeat(component_mass[rows], 9), points.ravel())
+        sigma = sigma.reshape(points.shape)
+        k = np.argmax(sigma, axis=1)
+        at = np.arange(len(rows))
+        for i, s, f in zip(rows, sigma[at, k], points[at, k]):
+            if s > best_sigma[i]:
+                best_sigma[i], best_fc[i] = s, f
+        lo, hi = points[at, np.maximum(k - 1, 0)], points[at, np.minimum(k + 1, 8)]
+        open_ = hi / lo - 1 > rtol_fc
+        rows, lo, hi = rows[open_], lo[open_], hi[open_]
+    return best_sigma, best_fc
 
 
 def sweep_component(model: ModalModel, psd: PsdSpec, *, fc_hz: Sequence[float],
                     mu: Sequence[float] | None = None,
                     component_mass: Sequence[float] | None = None,
-                    progress: Callable[[int, int], bool] | None = None,
-                    **request) -> SweepGrid:
+                    progress: Progress | None = None, **placement) -> SweepGrid:
     """
-    Evaluate every (f_c, mu) pair of a grid.
+    Evaluate every (f_c, mu) pair of a grid, and each mass's envelope over f_c.
 
     Parameters
     ----------
     model, psd
-        As for `evaluate_component`.
+        As for `randvib_ros.core.analysis.evaluate_component`.
     fc_hz : sequence of float
         Hard-mounted frequencies [Hz].
     mu, component_mass : sequence of float
         Mass ratios [-] or masses [kg]: exactly one of the two.
     progress : callable(done, total) -> bool, optional
-        Called after each point; returning False cancels (raises `SweepCancelled`).
-    **request
+        Called after each chunk of the grid; returning False cancels (`SweepCancelled`).
+    **placement
         node_id, direction, excitation, damping, modes, method.
 
     """
-    fc = np.atleast_1d(np.asarray(fc_hz, dtype=float))
-    require(fc.ndim == 1 and len(fc) > 0, 'fc_hz', 'hold at least one frequency', fc_hz)
+    where = resolve_placement(model, psd, **placement)
     if (mu is None) == (component_mass is None):
         raise InputError('mu or component_mass must be given, exactly one of the two, got '
                          f'{"both" if mu is not None else "neither"}')
-    masses = None if component_mass is None else np.atleast_1d(np.asarray(component_mass, float))
-    ratios = masses / model.total_mass if masses is not None else np.atleast_1d(
-        np.asarray(mu, dtype=float))
-    require(len(ratios) > 0, 'mu', 'hold at least one mass ratio', mu)
-    sigma = np.empty((len(ratios), len(fc)))
-    miles = np.empty_like(sigma)
-    total = sigma.size
-    modes_used: list[int] = []
-    for i, ratio in enumerate(ratios):
-        mass_arg = ({'component_mass': masses[i]} if masses is not None
-                    else {'mass_ratio': ratio})
-        for j, freq in enumerate(fc):
-            load = evaluate_component(model, psd, hard_mounted_frequency_hz=freq,
-                                      **mass_arg, **request)
-            sigma[i, j], miles[i, j] = load.sigma, load.miles_sigma
-            modes_used = load.modes_used
-            done = i * len(fc) + j + 1
-            if progress is not None and progress(done, total) is False:
-                raise SweepCancelled(f'sweep cancelled after {done} of {total} points')
-    return SweepGrid(fc_hz=fc, mu=ratios, component_mass=ratios * model.total_mass,
-                     sigma=sigma, miles_sigma=miles, modes_used=modes_used)
+    masses, ratios, fc, notes = validate_components(
+        model, psd, hard_mounted_frequency_hz=np.atleast_1d(np.asarray(fc_hz, float)),
+        component_mass=None if component_mass is None else np.atleast_1d(component_mass),
+        mass_ratio=None if mu is None else np.atleast_1d(mu))
+    _warn(notes)
+    order = np.argsort(fc)
+    grid_mass = np.repeat(masses, len(fc))
+    grid_fc = np.tile(fc, len(masses))
+    sigma = np.sqrt(component_mean_squares(where, psd, grid_mass, grid_fc, progress))
+    sigma = sigma.reshape(len(masses), len(fc))
+    envelope, envelope_fc = refine_maxima(sigma_function(where, psd), masses, fc[order],
+                                          sigma[:, order])
+    miles = np.broadcast_to(miles_sigmas(where, psd, fc), sigma.shape).copy()
+    return SweepGrid(fc_hz=fc, mu=ratios, component_mass=masses, sigma=sigma,
+                     miles_sigma=miles, envelope_sigma=envelope, envelope_fc_hz=envelope_fc,
+                     modes_used=where.selection.numbers, method=where.method)
+
+
+def _warn(notes: list[str]) -> None:
+    for note in notes:
+        warnings.warn(note, RandvibWarning, stacklevel=3)
