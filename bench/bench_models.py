@@ -100,6 +100,7 @@ def _machine() -> dict:
     import scipy
 
     return {'cpu': cpu, 'cores': os.cpu_count(), 'memory_gib': MACHINE_GIB,
+            'load_average_1min': round(os.getloadavg()[0], 2),
             'python': platform.python_version(), 'numpy': numpy.__version__,
             'scipy': scipy.__version__}
 

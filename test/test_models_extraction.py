@@ -183,3 +183,24 @@ def test_unrestrained_structure_is_refused(dense_limit):
                  np.arange(1, 5), np.zeros(4, int), np.array([0, 0, 0, 1], bool), 'loose')
     with pytest.raises(ModelError, match='must be restrained'):
         _quiet(fe, dense_limit=dense_limit, max_modes=1)
+
+
+def test_nested_dissection_order_and_results(lattice_fe, monkeypatch):
+    from randvib_ros.core import extraction
+
+    free = ~lattice_fe.grounded
+    k_ii = lattice_fe.stiffness[free][:, free]
+    nodes = lattice_fe.dof_node_ids[free]
+    perm = extraction.dof_nested_dissection(k_ii, nodes, leaf=4)
+    assert sorted(perm.tolist()) == list(range(len(nodes)))
+    ordered = nodes[perm]
+    # each node's DOFs stay together
+    changes = np.count_nonzero(np.diff(ordered) != 0)
+    assert changes == len(np.unique(nodes)) - 1
+    monkeypatch.setattr(extraction, 'NESTED_DISSECTION_MIN', 0)
+    dense = _quiet(lattice_fe, max_modes=30)
+    sparse = _quiet(lattice_fe, max_modes=30, dense_limit=0)
+    np.testing.assert_allclose(sparse.model.frequencies_hz, dense.model.frequencies_hz,
+                               rtol=1e-9)
+    np.testing.assert_allclose(sparse.model.effective_mass, dense.model.effective_mass,
+                               rtol=1e-7, atol=1e-9 * dense.model.total_mass)

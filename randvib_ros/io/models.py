@@ -22,6 +22,7 @@ of the nodes that may carry equipment), ``cache`` (0 to bypass the cache), and f
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import hashlib
@@ -43,6 +44,11 @@ from randvib_ros.core.psd import preset_psd
 from randvib_ros.core.truss import FeModel, assemble_truss, paper_truss
 from randvib_ros.io import fe_files, modal_file, op2
 from randvib_ros.io.psd_files import DEFAULT_PSD
+
+try:
+    from threadpoolctl import threadpool_limits
+except ImportError:                                   # optional: see requirements/models.txt
+    threadpool_limits = None
 
 DEFAULT_MODEL = 'builtin:paper_truss'
 _BUILTINS = {'paper_truss': paper_truss}
@@ -146,8 +152,9 @@ def extract_fe_model(path: str, source: str, options: dict) -> tuple[ModalModel,
     fe = fe_files.read_fe_model(path)
     cutoff = options['cutoff_hz']
     try:
-        extraction = extract_modes(fe, cutoff, options.get('max_modes'),
-                                   output_nodes=options.get('nodes'), source=source)
+        with _one_blas_thread():
+            extraction = extract_modes(fe, cutoff, options.get('max_modes'),
+                                       output_nodes=options.get('nodes'), source=source)
     except ModelError as exc:
         raise ModelError(f'{exc} in {fe_files.manifest_path(path)}') from None
     header, units, files = fe_files.read_manifest(path)
@@ -196,6 +203,18 @@ def _load_fe_modes(path: str, source: str, options: dict) -> ModalModel:
     except OSError as exc:
         warnings.warn(f'modal file cache not written to {cached}: {exc.strerror}', stacklevel=3)
     return model
+
+
+def _one_blas_thread():
+    """
+    One BLAS thread for the sparse eigen-solution, when threadpoolctl is installed.
+
+    SuperLU's triangular solves and ARPACK's Lanczos steps are BLAS-2 bound: threads make
+    them 2-4 times slower, more so on a shared machine (requirements/models.txt).
+    """
+    if threadpool_limits is None:
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=1, user_api='blas')
 
 
 def _check_options(options: dict) -> dict:
