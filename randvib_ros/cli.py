@@ -14,13 +14,30 @@ from randvib_ros import __version__
 from randvib_ros.core.analysis import DEFAULT_DURATION_S, evaluate_component
 from randvib_ros.core.coupled import METHODS
 from randvib_ros.core.damping import DEFAULT_DAMPING_RATIO, Damping
+from randvib_ros.core.design import (
+    envelope_spec,
+    mass_acceleration_curve,
+    rank_mountings,
+    tune_connection,
+)
 from randvib_ros.core.errors import InputError, RandvibError
 from randvib_ros.core.modal import parse_mode_spec
 from randvib_ros.core.sweep import sweep_component
-from randvib_ros.core.units import DIRECTIONS
+from randvib_ros.core.units import DIRECTIONS, STANDARD_GRAVITY
 from randvib_ros.io.models import DEFAULT_MODEL, load_model
 from randvib_ros.io.psd_files import DEFAULT_PSD, resolve_psd
-from randvib_ros.io.report import load_to_dict, modes_to_dict, sweep_to_dict
+from randvib_ros.io.report import (
+    curve_to_dict,
+    load_to_dict,
+    mass_acceleration_csv,
+    modes_to_dict,
+    rank_to_dict,
+    spec_to_dict,
+    sweep_to_dict,
+    tuning_to_dict,
+)
+
+DEFAULT_ENVELOPE_MU = '1e-6,1e-5,1e-4,1e-3,3e-3,1e-2,3e-2,0.1'
 
 EXIT_BAD_INPUT = 2
 EXIT_CHECK_FAILED = 1
@@ -72,20 +89,15 @@ def _add_model_options(parser):
     parser.add_argument('--json', action='store_true', help='print one JSON object')
 
 
-def _add_analysis_options(parser, many: bool):
-    parser.add_argument('--node', type=int, required=True, help='node carrying the component')
-    parser.add_argument('--direction', default='x', choices=DIRECTIONS,
-                        help='component direction (default x)')
+def _add_placement_options(parser, node_required: bool = True):
+    if node_required:
+        parser.add_argument('--node', type=int, required=True,
+                            help='node carrying the component')
+        parser.add_argument('--direction', default='x', choices=DIRECTIONS,
+                            help='component direction (default x)')
     parser.add_argument('--excitation', default='',
                         help="base input: x, y, z, 'xyz' (uncorrelated) or 'ax,ay,az' "
-                             '(default: --direction)')
-    fc_help = ("hard-mounted frequencies [Hz]: 'a,b,c' or 'START:STOP:N' log-spaced"
-               if many else 'hard-mounted frequency f_c [Hz]')
-    parser.add_argument('--fc', required=True, help=fc_help)
-    mass = parser.add_mutually_exclusive_group(required=True)
-    mass.add_argument('--mass', help='component mass [kg]' + (', comma list' if many else ''))
-    mass.add_argument('--mu', help='mass ratio to the structure [-]'
-                      + (', comma list' if many else ''))
+                             '(default: the component direction)')
     parser.add_argument('--psd', default=DEFAULT_PSD,
                         help="preset (paper, gevs-qual, gevs-acceptance), CSV file, or "
                              "breakpoints 'F:S,F:S' (default paper: 0.02 g^2/Hz, 1-500 Hz)")
@@ -96,7 +108,22 @@ def _add_analysis_options(parser, many: bool):
     parser.add_argument('--modes', default='all',
                         help="'all' (default), 'auto' (1 %% effective-mass rule) or '1-5,7'")
     parser.add_argument('--method', default='modal', choices=METHODS,
-                        help="'modal' (default) or 'paper' (Eq. 19 as printed)")
+                        help="'modal' (default), 'paper' (Eq. 19 as printed) or 'receptance' "
+                             '(rank-one, separate damping)')
+    parser.add_argument('--plot', metavar='FILE.png', help='draw the result to a PNG file')
+
+
+def _add_mass_options(parser, many: bool, default_mu: str | None = None):
+    mass = parser.add_mutually_exclusive_group(required=default_mu is None)
+    mass.add_argument('--mass', help='component mass [kg]' + (', comma list' if many else ''))
+    mass.add_argument('--mu', default=default_mu, help='mass ratio to the structure [-]'
+                      + (', comma list' if many else '')
+                      + (f' (default {default_mu})' if default_mu else ''))
+
+
+def _add_fc_bounds(parser):
+    parser.add_argument('--fc-min', type=float, help='lowest f_c searched [Hz] (default: band)')
+    parser.add_argument('--fc-max', type=float, help='highest f_c searched [Hz] (default: band)')
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -110,17 +137,50 @@ def build_parser() -> argparse.ArgumentParser:
     _add_model_options(modes)
     modes.set_defaults(func=run_modes)
 
-    evaluate = sub.add_parser('evaluate', help='one component: sigma, PSDs, Miles')
+    evaluate = sub.add_parser('evaluate', help='one component: sigma, PSDs, Miles, force')
     _add_model_options(evaluate)
-    _add_analysis_options(evaluate, many=False)
+    _add_placement_options(evaluate)
+    evaluate.add_argument('--fc', required=True, help='hard-mounted frequency f_c [Hz]')
+    _add_mass_options(evaluate, many=False)
     evaluate.add_argument('--duration', type=float, default=DEFAULT_DURATION_S,
                           help='duration for the expected peak [s] (default 120)')
+    evaluate.add_argument('--test-spec', type=int, default=0, metavar='N',
+                          help='also derive a test specification of N log-log breakpoints '
+                               'enveloping the mount PSD')
     evaluate.set_defaults(func=run_evaluate)
 
     sweep = sub.add_parser('sweep', help='sigma over a grid of f_c x mu, and its envelope')
     _add_model_options(sweep)
-    _add_analysis_options(sweep, many=True)
+    _add_placement_options(sweep)
+    sweep.add_argument('--fc', required=True, help="hard-mounted frequencies [Hz]: 'a,b,c' or "
+                       "'START:STOP:N' log-spaced")
+    _add_mass_options(sweep, many=True)
     sweep.set_defaults(func=run_sweep)
+
+    envelope = sub.add_parser('envelope', help='mass-acceleration curve: the largest sigma '
+                              'over f_c against mass, beside Miles')
+    _add_model_options(envelope)
+    _add_placement_options(envelope)
+    _add_mass_options(envelope, many=True, default_mu=DEFAULT_ENVELOPE_MU)
+    _add_fc_bounds(envelope)
+    envelope.add_argument('--csv', metavar='FILE.csv', help='write the curve as CSV')
+    envelope.set_defaults(func=run_envelope)
+
+    rank = sub.add_parser('rank', help='every free node and direction by its envelope')
+    _add_model_options(rank)
+    _add_placement_options(rank, node_required=False)
+    _add_mass_options(rank, many=False)
+    _add_fc_bounds(rank)
+    rank.set_defaults(func=run_rank)
+
+    tune = sub.add_parser('tune', help='f_c ranges to avoid and the best connection stiffness')
+    _add_model_options(tune)
+    _add_placement_options(tune)
+    _add_mass_options(tune, many=False)
+    _add_fc_bounds(tune)
+    tune.add_argument('--allowable', type=float,
+                      help='sigma to stay below [g] (default: half the largest)')
+    tune.set_defaults(func=run_tune)
 
     validate = sub.add_parser('validate', help='check the built-in truss against the paper')
     validate.add_argument('--json', action='store_true', help='print one JSON object')
@@ -130,10 +190,55 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _options(args) -> dict:
+    """Damping, modes and method of a command line."""
+    return dict(damping=parse_damping(args.damping), modes=parse_mode_spec(args.modes),
+                method=args.method)
+
+
 def _request(args) -> dict:
-    modes = parse_mode_spec(args.modes)
+    """Placement keywords (node, direction, excitation, options) of a command line."""
     return dict(node_id=args.node, direction=args.direction, excitation=args.excitation,
-                damping=parse_damping(args.damping), modes=modes, method=args.method)
+                **_options(args))
+
+
+def _single_mass(args) -> dict:
+    if args.mass:
+        return {'component_mass': _one(args.mass, 'mass')}
+    return {'mu': _one(args.mu, 'mu')}
+
+
+def _many_masses(args) -> dict:
+    if args.mass:
+        return {'component_mass': parse_float_list(args.mass, 'mass', log_range=False)}
+    return {'mu': parse_float_list(args.mu, 'mu', log_range=False)}
+
+
+def _fc_bounds(args, psd) -> tuple[float, float] | None:
+    if args.fc_min is None and args.fc_max is None:
+        return None
+    f_lo, f_hi = psd.band_hz
+    return (args.fc_min or f_lo, args.fc_max or f_hi)
+
+
+class ProgressBar:
+    """A progress bar on stderr when it is a terminal; silent otherwise."""
+
+    def __init__(self, label: str, stream=None):
+        self.stream = stream or sys.stderr
+        self.label = label
+        self.enabled = self.stream.isatty()
+
+    def __call__(self, done: int, total: int) -> bool:
+        """Show `done` of `total`; never cancels."""
+        if self.enabled:
+            filled = int(30 * done / max(total, 1))
+            self.stream.write(f'\r{self.label} [{"#" * filled}{"." * (30 - filled)}] '
+                              f'{done}/{total}')
+            if done >= total:
+                self.stream.write('\n')
+            self.stream.flush()
+        return True
 
 
 def run_modes(args) -> int:
@@ -167,6 +272,17 @@ def run_evaluate(args) -> int:
     load = evaluate_component(model, psd, hard_mounted_frequency_hz=float(fc[0]),
                               duration_s=args.duration, **masses, **_request(args))
     data = load_to_dict(load)
+    spec = envelope_spec(load.freq_hz, load.interface_psd, args.test_spec) if (
+        args.test_spec) else None
+    if spec is not None:
+        data['test_spec'] = spec_to_dict(spec)
+    if args.plot:
+        from randvib_ros.io import plots
+
+        if spec is None:
+            plots.plot_psds(load, args.plot)
+        else:
+            plots.plot_test_spec(load, spec, args.plot)
     if args.json:
         print(json.dumps(data))
         return 0
@@ -180,9 +296,16 @@ def run_evaluate(args) -> int:
     print(f'Miles        {data["miles_sigma_g"]:9.3f} g   ({data["miles_ratio"]:.3f} x sigma)')
     print(f'interface    {data["interface_sigma_g"]:9.3f} g   (bare structure '
           f'{data["bare_sigma_g"]:.3f} g)')
+    print(f'force        {data["interface_force_rms_n"]:9.3f} N   RMS in the connection')
     coupled = ', '.join(f'{f:.1f}' for f in data['coupled_frequencies_hz'][:8])
     more = ', ...' if len(data['coupled_frequencies_hz']) > 8 else ''
     print(f'coupled frequencies [Hz]: {coupled}{more}')
+    if spec is not None:
+        print(f'test specification ({data["test_spec"]["grms"]:.2f} grms):')
+        for f, level, slope in zip(spec.freq_hz, data['test_spec']['level_g2_per_hz'],
+                                   [*data['test_spec']['slope_db_per_octave'], None]):
+            after = '' if slope is None else f'   then {slope:+.2f} dB/oct'
+            print(f'  {f:9.2f} Hz  {level:.4g} g^2/Hz{after}')
     return 0
 
 
@@ -191,10 +314,14 @@ def run_sweep(args) -> int:
     model = load_model(args.model)
     psd = resolve_psd(args.psd, args.psd_unit)
     fc = parse_float_list(args.fc, 'fc')
-    masses = ({'component_mass': parse_float_list(args.mass, 'mass', log_range=False)}
-              if args.mass else {'mu': parse_float_list(args.mu, 'mu', log_range=False)})
-    grid = sweep_component(model, psd, fc_hz=fc, **masses, **_request(args))
+    grid = sweep_component(model, psd, fc_hz=fc, progress=ProgressBar('sweep'),
+                           **_many_masses(args), **_request(args))
     data = sweep_to_dict(grid)
+    if args.plot:
+        from randvib_ros.io import plots
+
+        plots.plot_sweep(grid, f'node {args.node} {args.direction} ({grid.method} method)',
+                         args.plot)
     if args.json:
         print(json.dumps(data))
         return 0
@@ -204,6 +331,83 @@ def run_sweep(args) -> int:
     for mu, mass, env, at in zip(data['mu'], data['component_mass_kg'],
                                  data['envelope_sigma_g'], data['envelope_fc_hz']):
         print(f'{mu:<10.4g}  {mass:9.4g}   {env:12.3f}  {at:11.2f}')
+    return 0
+
+
+def run_envelope(args) -> int:
+    """The mass-acceleration curve of a placement."""
+    model = load_model(args.model)
+    psd = resolve_psd(args.psd, args.psd_unit)
+    curve = mass_acceleration_curve(model, psd, fc_bounds_hz=_fc_bounds(args, psd),
+                                    **_many_masses(args), **_request(args))
+    data = curve_to_dict(curve)
+    if args.csv:
+        with open(args.csv, 'w') as handle:
+            handle.write(mass_acceleration_csv(curve))
+    if args.plot:
+        from randvib_ros.io import plots
+
+        plots.plot_mass_acceleration(curve, f'mass-acceleration curve, node {args.node} '
+                                     f'{args.direction}', args.plot)
+    if args.json:
+        print(json.dumps(data))
+        return 0
+    print(f'node {args.node} {args.direction}: largest sigma over f_c against mass '
+          f'(Miles: {data["miles_sigma_g"]:.2f} g whatever the mass)')
+    print('mass [kg]     mu          envelope [g]  at f_c [Hz]')
+    for mass, mu, env, at in zip(data['component_mass_kg'], data['mu'],
+                                 data['envelope_sigma_g'], data['envelope_fc_hz']):
+        print(f'{mass:<12.4g}  {mu:<10.4g}  {env:12.3f}  {at:11.2f}')
+    print(f'mu -> 0 limit {data["limit_sigma_g"]:.3f} g at {data["limit_fc_hz"]:.2f} Hz')
+    if curve.asymptote is not None:
+        a = data['asymptote']
+        print(f'Sec. III.B asymptote: mode {a["mode"]}, sigma_yc {a["mount_sigma_g"]:.3f} g x '
+              f'Q_eff,TC {a["tuned_amplification"]:.3f} = {a["sigma_g"]:.3f} g')
+    return 0
+
+
+def run_rank(args) -> int:
+    """Every free node and direction by its envelope for one component mass."""
+    model = load_model(args.model)
+    psd = resolve_psd(args.psd, args.psd_unit)
+    masses = _single_mass(args)
+    rows = rank_mountings(model, psd, excitation=args.excitation or None,
+                          fc_bounds_hz=_fc_bounds(args, psd), **masses, **_options(args))
+    data = rank_to_dict(rows)
+    if args.plot:
+        from randvib_ros.io import plots
+
+        plots.plot_rank(rows, args.plot)
+    if args.json:
+        print(json.dumps(data))
+        return 0
+    print('rank  node  direction  excitation  envelope [g]  at f_c [Hz]')
+    for k, row in enumerate(data['positions'], start=1):
+        print(f'{k:4d}  {row["node_id"]:4d}  {row["direction"]:>9}  {row["excitation"]:>10}'
+              f'  {row["envelope_sigma_g"]:12.3f}  {row["envelope_fc_hz"]:11.2f}')
+    return 0
+
+
+def run_tune(args) -> int:
+    """The f_c ranges to avoid and the f_c (stiffness) of least sigma for one component."""
+    model = load_model(args.model)
+    psd = resolve_psd(args.psd, args.psd_unit)
+    allowable = None if args.allowable is None else args.allowable * STANDARD_GRAVITY
+    tuning = tune_connection(model, psd, fc_bounds_hz=_fc_bounds(args, psd) or psd.band_hz,
+                             allowable=allowable, **_single_mass(args), **_request(args))
+    data = tuning_to_dict(tuning)
+    if args.plot:
+        from randvib_ros.io import plots
+
+        plots.plot_tuning(tuning, args.plot)
+    if args.json:
+        print(json.dumps(data))
+        return 0
+    print(f'node {args.node} {args.direction}, m_c = {tuning.component_mass:.4g} kg')
+    avoid = ', '.join(f'{lo:.1f}-{hi:.1f} Hz' for lo, hi in tuning.avoid_hz) or 'none'
+    print(f'f_c to avoid (sigma above {data["allowable_sigma_g"]:.2f} g): {avoid}')
+    print(f'best f_c {data["best_fc_hz"]:.2f} Hz: sigma {data["best_sigma_g"]:.3f} g, '
+          f'connection stiffness {data["best_stiffness_n_per_m"]:.4g} N/m')
     return 0
 
 
@@ -248,6 +452,7 @@ def _percent(value: float, reference: float) -> str:
 
 
 def _one(text: str, field: str) -> float:
+    """The single number of an option."""
     values = parse_float_list(text, field, log_range=False)
     if values.size != 1:
         raise InputError(f'{field} must be one number for evaluate, got {text!r}')

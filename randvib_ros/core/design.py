@@ -56,7 +56,12 @@ class MassAccelerationCurve:
     miles_sigma : float
         Largest Miles estimate over the same f_c range [m/s^2] (independent of mass).
     limit_sigma : float
-        The mu -> 0 limit of the envelope [m/s^2].
+        The mu -> 0 limit of the envelope [m/s^2]: the component no longer loads the
+        structure and is driven through its own spring and dashpot by the bare mount motion
+        (the paper's Sec. III.B reading). The 'modal' method's own small-mass values
+        approach a slightly different value (0.8 % lower for case A), because uniform modal
+        damping of the coupled modes also damps the component's absolute motion within the
+        structure's modes.
     limit_fc_hz : float
         Where that limit's maximum lies [Hz].
     asymptote : LightComponentAsymptote or None

@@ -88,3 +88,10 @@ def panel_dimensions(dof_count: int, depth: int = 3, aspect: float = 2.0) -> tup
     ny = max(2, round(math.sqrt(dof_count / (3 * depth * aspect))))
     nx = max(2, round(dof_count / (3 * depth * ny)))
     return nx, ny, depth
+
+
+def boom_dimensions(dof_count: int, section: int = 4) -> tuple[int, int, int]:
+    """Node counts (nx, ny, nz) of a boom-like lattice: a `section` x `section` node truss."""
+    if dof_count < 3 * 2 * section**2:
+        raise ModelError(f'dof_count must be at least {3 * 2 * section**2}, got {dof_count!r}')
+    return max(2, round(dof_count / (3 * section**2))), section, section

@@ -5,7 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from randvib_ros.core.analysis import ComponentLoad
+from randvib_ros.core.design import MassAccelerationCurve, MountingRank, Tuning
 from randvib_ros.core.modal import ModalModel
+from randvib_ros.core.psd import PsdSpec
 from randvib_ros.core.sweep import SweepGrid
 from randvib_ros.core.units import DIRECTIONS, accel_psd_to_g2, accel_to_g
 
@@ -34,6 +36,7 @@ def load_to_dict(load: ComponentLoad, with_arrays: bool = True) -> dict:
         'miles_ratio': load.miles_ratio,
         'interface_sigma_g': accel_to_g(load.interface_sigma),
         'bare_sigma_g': accel_to_g(load.bare_sigma),
+        'interface_force_rms_n': load.interface_force_rms,
         'modes_used': load.modes_used,
         'excluded_effective_mass_kg': _floats(case.selection.excluded_effective_mass),
         'coupled_frequencies_hz': _floats(load.coupled_frequencies_hz),
@@ -46,6 +49,7 @@ def load_to_dict(load: ComponentLoad, with_arrays: bool = True) -> dict:
             'bare_psd_g2_per_hz': _floats(accel_psd_to_g2(load.bare_psd)),
             'interface_psd_g2_per_hz': _floats(accel_psd_to_g2(load.interface_psd)),
             'component_psd_g2_per_hz': _floats(accel_psd_to_g2(load.component_psd)),
+            'interface_force_psd_n2_per_hz': _floats(load.interface_force_psd),
         })
     return out
 
@@ -61,6 +65,7 @@ def sweep_to_dict(grid: SweepGrid) -> dict:
         'envelope_sigma_g': _floats(accel_to_g(grid.envelope_sigma)),
         'envelope_fc_hz': _floats(grid.envelope_fc_hz),
         'modes_used': grid.modes_used,
+        'method': grid.method,
     }
 
 
@@ -86,4 +91,68 @@ def modes_to_dict(model: ModalModel) -> dict:
             }
             for k in range(model.mode_count)
         ],
+    }
+
+
+def curve_to_dict(curve: MassAccelerationCurve) -> dict:
+    """The `randvib envelope --json` object: the mass-acceleration curve in g."""
+    asymptote = curve.asymptote
+    return {
+        'mu': _floats(curve.mu),
+        'component_mass_kg': _floats(curve.component_mass),
+        'envelope_sigma_g': _floats(accel_to_g(curve.sigma)),
+        'envelope_fc_hz': _floats(curve.fc_hz),
+        'miles_sigma_g': float(accel_to_g(curve.miles_sigma)),
+        'limit_sigma_g': float(accel_to_g(curve.limit_sigma)),
+        'limit_fc_hz': curve.limit_fc_hz,
+        'asymptote': None if asymptote is None else {
+            'mode': asymptote.mode_number,
+            'mount_shape_kg_05': asymptote.mount_shape,
+            'effective_mass_kg': asymptote.effective_mass,
+            'mount_sigma_g': float(accel_to_g(asymptote.mount_rms)),
+            'tuned_amplification': asymptote.tuned_amplification,
+            'sigma_g': float(accel_to_g(asymptote.component_rms)),
+        },
+    }
+
+
+def mass_acceleration_csv(curve: MassAccelerationCurve) -> str:
+    """The mass-acceleration curve as CSV text: one row per mass, accelerations in g."""
+    lines = ['component_mass_kg,mass_ratio,envelope_sigma_g,envelope_fc_hz,miles_sigma_g']
+    miles = float(accel_to_g(curve.miles_sigma))
+    for mass, mu, sigma, fc in zip(curve.component_mass, curve.mu, accel_to_g(curve.sigma),
+                                   curve.fc_hz):
+        lines.append(f'{mass:.6g},{mu:.6g},{sigma:.6g},{fc:.6g},{miles:.6g}')
+    return '\n'.join(lines) + '\n'
+
+
+def rank_to_dict(rows: list[MountingRank]) -> dict:
+    """The `randvib rank --json` object, worst position first."""
+    return {'positions': [{'node_id': r.node_id, 'direction': r.direction,
+                           'excitation': r.excitation, 'envelope_sigma_g': float(
+                               accel_to_g(r.sigma)), 'envelope_fc_hz': r.fc_hz}
+                          for r in rows]}
+
+
+def tuning_to_dict(tuning: Tuning) -> dict:
+    """The `randvib tune --json` object."""
+    return {
+        'component_mass_kg': tuning.component_mass,
+        'best_fc_hz': tuning.best_fc_hz,
+        'best_sigma_g': float(accel_to_g(tuning.best_sigma)),
+        'best_stiffness_n_per_m': tuning.best_stiffness,
+        'allowable_sigma_g': float(accel_to_g(tuning.allowable)),
+        'avoid_fc_hz': [list(pair) for pair in tuning.avoid_hz],
+        'fc_hz': _floats(tuning.fc_hz),
+        'sigma_g': _floats(accel_to_g(tuning.sigma)),
+    }
+
+
+def spec_to_dict(spec: PsdSpec) -> dict:
+    """A breakpoint PSD: frequencies [Hz], levels [g^2/Hz], slopes [dB/oct] and grms."""
+    return {
+        'frequency_hz': _floats(spec.freq_hz),
+        'level_g2_per_hz': _floats(accel_psd_to_g2(spec.level)),
+        'slope_db_per_octave': _floats(spec.slopes_db_per_octave),
+        'grms': float(accel_to_g(spec.rms())),
     }

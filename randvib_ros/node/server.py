@@ -116,7 +116,7 @@ class RandvibNode(Node):
         self._sweep_pub = self.create_publisher(SweepResult, '~/sweep_results', latched_qos())
         self._evaluate_srv = self.create_service(
             EvaluateComponent, '~/evaluate_component', self.on_evaluate,
-            callback_group=ReentrantCallbackGroup())
+            callback_group=MutuallyExclusiveCallbackGroup())
         self._sweep_server = ActionServer(
             self, Sweep, '~/sweep', execute_callback=self.execute_sweep,
             goal_callback=self.on_goal, handle_accepted_callback=self.on_goal_accepted,
