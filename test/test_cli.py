@@ -84,7 +84,7 @@ def test_sweep_json():
     assert len(data['sigma_g']) == 2 and len(data['sigma_g'][0]) == 5
     assert data['mu'] == [0.001, 0.01]
     for row, env, at in zip(data['sigma_g'], data['envelope_sigma_g'], data['envelope_fc_hz']):
-        assert env == max(row) and at == data['fc_hz'][row.index(env)]
+        assert env >= max(row) and 100 <= at <= 200        # refined between grid points
 
 
 def test_validate_passes():
@@ -125,3 +125,47 @@ def test_out_of_band_fc_warns_on_stderr_and_succeeds():
     assert 'randvib: warning: hard_mounted_frequency 700 Hz lies outside the PSD band' in \
         result.stderr
     assert json.loads(result.stdout)['warnings']
+
+
+def test_envelope_json_csv_and_plot(tmp_path):
+    csv_path, png = tmp_path / 'mac.csv', tmp_path / 'mac.png'
+    data = json.loads(run('envelope', '--node', '8', '--mu', '1e-6,1e-3,0.1', '--csv',
+                          str(csv_path), '--plot', str(png), '--json').stdout)
+    assert data['mu'] == [1e-6, 1e-3, 0.1]
+    assert data['envelope_sigma_g'][0] == pytest.approx(61.9, rel=0.02)
+    assert data['envelope_sigma_g'] == sorted(data['envelope_sigma_g'], reverse=True)
+    assert data['asymptote']['mode'] == 3
+    rows = csv_path.read_text().splitlines()
+    assert rows[0] == 'component_mass_kg,mass_ratio,envelope_sigma_g,envelope_fc_hz,miles_sigma_g'
+    assert len(rows) == 4 and png.read_bytes()[:4] == b'\x89PNG'
+
+
+def test_rank_text_puts_node_8_first():
+    lines = run('rank', '--mu', '0.001', '--fc-min', '100', '--fc-max', '200').stdout.splitlines()
+    assert lines[1].split()[:3] == ['1', '8', 'x']
+
+
+def test_tune_json():
+    data = json.loads(run('tune', '--node', '8', '--mu', '0.01', '--fc-min', '60', '--fc-max',
+                          '400', '--allowable', '20', '--json').stdout)
+    assert 60 <= data['best_fc_hz'] <= 400
+    assert data['allowable_sigma_g'] == pytest.approx(20)
+    assert data['avoid_fc_hz'][0][0] < 144.4 < data['avoid_fc_hz'][0][1]
+
+
+def test_evaluate_test_spec_and_force(tmp_path):
+    data = json.loads(run('evaluate', '--node', '8', '--fc', '144.4', '--mu', '0.01',
+                          '--test-spec', '5', '--plot', str(tmp_path / 'e.png'),
+                          '--json').stdout)
+    assert len(data['test_spec']['frequency_hz']) <= 5
+    assert data['test_spec']['grms'] > data['interface_sigma_g']
+    assert data['interface_force_rms_n'] == pytest.approx(
+        data['component_mass_kg'] * data['sigma_g'] * 9.80665)
+    assert (tmp_path / 'e.png').exists()
+
+
+def test_sweep_receptance_method_and_plot(tmp_path):
+    data = json.loads(run('sweep', '--node', '8', '--fc', '100:200:5', '--mu', '0.01',
+                          '--method', 'receptance', '--plot', str(tmp_path / 's.png'),
+                          '--json').stdout)
+    assert data['method'] == 'receptance' and (tmp_path / 's.png').exists()

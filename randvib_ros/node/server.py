@@ -37,7 +37,7 @@ from rcl_interfaces.msg import (
 )
 import rclpy
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
@@ -62,6 +62,10 @@ NODE_NAME = 'randvib'
 FEEDBACK_PERIOD_S = 0.05
 """Shortest interval between two sweep feedback messages [s] (first and last always sent)."""
 
+REQUEST_QUEUE_DEPTH = 256
+"""Evaluate requests the service holds while it computes. ROS's default of 10 silently drops
+the oldest requests, which then never get an answer, as soon as more than 10 clients wait."""
+
 SHUTDOWN_POLL_S = 0.2
 """How often the node checks that its context is still valid [s] (see `_wake_on_shutdown`)."""
 
@@ -73,6 +77,13 @@ def latched_qos() -> QoSProfile:
     return QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def service_qos() -> QoSProfile:
+    """The evaluate service's QoS: reliable, with room for `REQUEST_QUEUE_DEPTH` requests."""
+    return QoSProfile(depth=REQUEST_QUEUE_DEPTH, history=HistoryPolicy.KEEP_LAST,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
 
 
 def _descriptor(spec) -> ParameterDescriptor:
@@ -116,7 +127,7 @@ class RandvibNode(Node):
         self._sweep_pub = self.create_publisher(SweepResult, '~/sweep_results', latched_qos())
         self._evaluate_srv = self.create_service(
             EvaluateComponent, '~/evaluate_component', self.on_evaluate,
-            callback_group=MutuallyExclusiveCallbackGroup())
+            qos_profile=service_qos(), callback_group=MutuallyExclusiveCallbackGroup())
         self._sweep_server = ActionServer(
             self, Sweep, '~/sweep', execute_callback=self.execute_sweep,
             goal_callback=self.on_goal, handle_accepted_callback=self.on_goal_accepted,
