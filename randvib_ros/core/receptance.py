@@ -209,15 +209,29 @@ def component_mean_square(mount: MountReceptance, component_mass, component_freq
     """
     Mean square of the component's absolute acceleration [(m/s^2)^2], shape (P,).
 
-    Summed over the uncorrelated inputs; the arithmetic is a dozen operations per point and
-    grid frequency.
+    Summed over the uncorrelated inputs. In real arithmetic, with N = a + i b f
+    (a = f_c^2, b = 2 zeta_c f_c) and 1 + m_c G = g_r + i g_i, the gain is
+    |N|^2 / |N (1 + m_c G) - f^2|^2: about fifteen floating-point operations per point and
+    grid frequency, done in place.
     """
-    f2 = mount.freq_hz**2
+    f = mount.freq_hz
     fc = np.asarray(component_freq_hz, float)[:, None]
     m = np.asarray(component_mass, float)[:, None]
-    numerator = fc**2 + 2j * damping.at(fc) * fc * mount.freq_hz
-    denominator = numerator * (1 + m * mount.accelerance) - f2
-    gain = (numerator.real**2 + numerator.imag**2) / (denominator.real**2
-                                                       + denominator.imag**2)
+    a = fc**2
+    bf = (2 * damping.at(fc) * fc) * f                                   # (P, F)
+    g_r = m * mount.accelerance.real
+    g_r += 1.0
+    g_i = m * mount.accelerance.imag
+    d_r = a * g_r
+    d_r -= bf * g_i
+    d_r -= f**2
+    d_i = a * g_i
+    d_i += bf * g_r
+    np.square(d_r, out=d_r)
+    np.square(d_i, out=d_i)
+    d_r += d_i                                                           # |D|^2
+    np.square(bf, out=bf)
+    bf += a**2                                                           # |N|^2
+    bf /= d_r
     drive = (np.abs(mount.base) ** 2).sum(axis=0) * mount.weights       # (F,)
-    return gain @ drive
+    return bf @ drive

@@ -142,17 +142,18 @@ def assemble_truss(truss: Truss, lumped_mass: bool = True) -> FeModel:
     )
 
 
-def paper_truss() -> Truss:
+def cantilever_truss(bays: int = 6, name: str = '') -> Truss:
     """
-    Return the truss of the paper's Sec. III (reconstructed, see reference-truss.md).
+    A planar cantilever truss of `bays` 1 m x 1 m bays, pinned at its root (x = 0).
 
-    A planar 6 m x 1 m aluminium truss: E = 7e10 Pa, density 2700 kg/m^3, area 1e-3 m^2,
-    24 bars (12 chords, 6 verticals at x = 1..6 m, 6 diagonals rising toward the tip),
-    71.51 kg in all. Nodes 1..7 run along the bottom chord from the root, (0, 0) to (6, 0);
-    nodes 8..14 along the top chord from the tip back to the root, (6, 1) to (0, 1).
-    Nodes 1 and 14 are pinned.
+    Bottom and top chords, a vertical at x = 1..bays [m] (none between the support nodes)
+    and one diagonal per bay from the bottom node at x = i to the top node at x = i + 1;
+    aluminium bars of E = 7e10 Pa, density 2700 kg/m^3, area 1e-3 m^2; 4 * bays free DOFs.
+    Nodes 1..bays+1 run along the bottom chord from the root, nodes bays+2..2 bays+2 along
+    the top chord from the tip back to the root. ``bays=6`` is the paper's truss.
     """
-    bays = 6
+    if bays < 1:
+        raise ModelError(f'bays must be at least 1, got {show(bays)}')
     bottom = {i: i + 1 for i in range(bays + 1)}          # x = i [m] -> node id
     top = {i: 2 * bays + 2 - i for i in range(bays + 1)}
     node_ids = np.arange(1, 2 * bays + 3)
@@ -176,5 +177,18 @@ def paper_truss() -> Truss:
         youngs_modulus=np.full(n_members, 7e10),
         density=np.full(n_members, 2700.0),
         fixed=fixed,
-        name='paper truss (Sec. III)',
+        name=name or f'cantilever truss, {bays} bays',
     )
+
+
+def paper_truss() -> Truss:
+    """
+    Return the truss of the paper's Sec. III (reconstructed, see reference-truss.md).
+
+    A planar 6 m x 1 m aluminium truss: E = 7e10 Pa, density 2700 kg/m^3, area 1e-3 m^2,
+    24 bars (12 chords, 6 verticals at x = 1..6 m, 6 diagonals rising toward the tip),
+    71.51 kg in all. Nodes 1..7 run along the bottom chord from the root, (0, 0) to (6, 0);
+    nodes 8..14 along the top chord from the tip back to the root, (6, 1) to (0, 1).
+    Nodes 1 and 14 are pinned.
+    """
+    return cantilever_truss(6, name='paper truss (Sec. III)')
