@@ -34,17 +34,19 @@ import time
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 GIB = 1024**3
 MACHINE_GIB = 24
+SHAPE = 'panel'
 
 
 def _child(step: str, folder: str, dof: int) -> dict:
     """Run one step in this (child) process; return its figures."""
     start = time.perf_counter()
     if step == 'generate':
-        from randvib_ros.core.lattice import lattice_truss, panel_dimensions
+        from randvib_ros.core.lattice import boom_dimensions, lattice_truss, panel_dimensions
         from randvib_ros.core.truss import assemble_truss
         from randvib_ros.io.fe_files import write_fe_model
 
-        dims = panel_dimensions(dof)
+        shape = os.environ.get('BENCH_SHAPE', 'panel')
+        dims = panel_dimensions(dof) if shape == 'panel' else boom_dimensions(dof)
         fe = assemble_truss(lattice_truss(*dims))
         write_fe_model(fe, folder, 'npz')
         out = {'dims': dims, 'dof': len(fe.dof_node_ids),
@@ -74,7 +76,7 @@ def _run(step: str, folder: str, dof: int, cache: str, limit_gib: float) -> dict
         cap = int(limit_gib * GIB)
         resource.setrlimit(resource.RLIMIT_AS, (cap, cap))
 
-    env = {**os.environ, 'PYTHONPATH': ROOT, 'RANDVIB_CACHE_DIR': cache}
+    env = {**os.environ, 'PYTHONPATH': ROOT, 'RANDVIB_CACHE_DIR': cache, 'BENCH_SHAPE': SHAPE}
     proc = subprocess.run([sys.executable, __file__, '--child', step, folder, str(dof)],
                           capture_output=True, text=True, env=env, preexec_fn=limit,
                           timeout=3600)
@@ -112,6 +114,9 @@ def main(argv=None) -> int:
                         help='DOF of the largest run: -1 chooses from --budget-gib, 0 skips')
     parser.add_argument('--budget-gib', type=float, default=8.0,
                         help='predicted peak memory of the largest run [GiB]')
+    parser.add_argument('--shape', default='panel', choices=('panel', 'boom'),
+                        help='panel: 3 node layers, 2:1 planform, grows in x and y; boom: 4 x 4 '
+                             'node section, grows in x')
     parser.add_argument('--json', help='write the figures to this file')
     parser.add_argument('--child', nargs=3, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -120,6 +125,8 @@ def main(argv=None) -> int:
         print(json.dumps(_child(step, folder, int(dof))))
         return 0
 
+    global SHAPE
+    SHAPE = args.shape
     sizes = [int(float(s)) for s in args.sizes.split(',')]
     rows = []
     with tempfile.TemporaryDirectory(prefix='bench_models_') as work:
@@ -134,7 +141,7 @@ def main(argv=None) -> int:
             _print_row(row)
             return row
 
-        print(f'machine: {json.dumps(_machine())}')
+        print(f'machine: {json.dumps(_machine())}; lattice shape: {SHAPE}')
         for dof in sizes:
             measure(dof, MACHINE_GIB / 2)
         ok = [r for r in rows if 'failed' not in r['extract']]
@@ -154,7 +161,7 @@ def main(argv=None) -> int:
     _print_summary(rows)
     if args.json:
         with open(args.json, 'w') as stream:
-            json.dump({'machine': _machine(), 'rows': rows}, stream, indent=1)
+            json.dump({'machine': _machine(), 'shape': SHAPE, 'rows': rows}, stream, indent=1)
     return 0
 
 

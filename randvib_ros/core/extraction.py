@@ -44,6 +44,9 @@ SYMMETRY_TOLERANCE = 1e-8
 NESTED_DISSECTION_MIN = 20000
 """Free-DOF count above which the stiffness is ordered by nested dissection (else MMD)."""
 
+BACKWARD_ERROR_LIMIT = 1e-10
+"""Largest accepted backward error of a sparse eigenpair [-] (ARPACK reaches about 1e-15)."""
+
 _SINGULAR = 1e-12
 """Eigenvalues or pivots below this fraction of the largest count as zero [-]."""
 
@@ -447,13 +450,15 @@ def _check_sparse_modes(eigenvalues, shapes, k_ii, m_ii) -> None:
                          f'modal mass {modal_mass.min():.3g}')
     shapes /= np.sqrt(modal_mass)
     m_phi /= np.sqrt(modal_mass)
-    k_phi = k_ii @ shapes
-    residual = np.linalg.norm(k_phi - m_phi * eigenvalues, axis=0)
-    scale = np.linalg.norm(k_phi, axis=0)
+    residual = np.linalg.norm(k_ii @ shapes - m_phi * eigenvalues, axis=0)
+    # backward error ||K phi - lambda M phi|| / ((||K|| + lambda ||M||) ||phi||), 1-norms
+    k_norm = float(abs(k_ii).sum(axis=0).max())
+    m_norm = float(abs(m_ii).sum(axis=0).max())
+    scale = (k_norm + eigenvalues * m_norm) * np.linalg.norm(shapes, axis=0)
     worst = float(np.max(residual / scale))
-    if worst > 1e-6:
-        raise ModelError(f'eigenvector residuals must be below 1e-6, got {worst:.2g} (the '
-                         'matrices may be indefinite)')
+    if worst > BACKWARD_ERROR_LIMIT:
+        raise ModelError(f'eigenpair backward errors must be below {BACKWARD_ERROR_LIMIT:g}, '
+                         f'got {worst:.2g} (the matrices may be indefinite)')
 
 
 def dof_nested_dissection(stiffness, node_ids, leaf: int = 16) -> np.ndarray:
