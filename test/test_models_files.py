@@ -170,3 +170,16 @@ def test_nodes_option_keeps_only_those_rows(tmp_path, builtin):
     assert model.mode_count == 5
     np.testing.assert_allclose(model.participation, builtin.participation[:5], rtol=REL,
                                atol=1e-12)
+
+
+def test_cutoff_follows_the_psd_when_the_caller_passes_it(tmp_path):
+    fe_files.write_fe_model(load_fe_model(DEFAULT_MODEL), tmp_path / 'fe', 'npz')
+    gevs = preset_psd('gevs-qual')
+    cutoff = models.cutoff_for_psd(gevs)
+    assert cutoff == 3000.0
+    assert load_model(str(tmp_path / 'fe'), cutoff_hz=cutoff).mode_count == 24
+    # the same keyword is ignored where no modes are computed
+    op2 = os.path.join(os.path.dirname(__file__), '..', '..', 'shared', 'models',
+                       'nx_rod_tipmass_sol103', 'pn_mwe_s-solution_1.op2')
+    assert load_model(op2, cutoff_hz=cutoff).mode_count == 3
+    assert load_model(DEFAULT_MODEL, cutoff_hz=cutoff).mode_count == 24

@@ -87,16 +87,20 @@ def load_model(source: str = DEFAULT_MODEL, **options) -> ModalModel:
     """
     The fixed-base modal model of `source` (see the module docstring), once per process.
 
-    Keyword options override those in the source string.
+    Keyword options override those in the source string. A keyword `cutoff_hz` (or
+    `max_modes`) applies only where modes are computed, an FE-matrix source, and is ignored
+    for the others, so that a caller can always pass ``cutoff_hz=cutoff_for_psd(psd)``;
+    options written in the source string must suit its kind.
     """
     if source.startswith(BUILTIN_PREFIX):
         return solve_modes(load_fe_model(source), source=source)
     path, parsed = split_source(source)
-    parsed.update(_check_options(options))
+    extra = _check_options(options)
     if not os.path.exists(path):
         raise ModelError(f'model file must exist, got no file or folder {path!r}')
     if fe_files.is_fe_source(path):
-        return _load_fe_modes(path, source, parsed)
+        return _load_fe_modes(path, source, {**parsed, **extra})
+    parsed.update({k: v for k, v in extra.items() if k not in ('cutoff_hz', 'max_modes')})
     suffix = os.path.splitext(path)[1].lower()
     if suffix == '.op2':
         _only(parsed, ('units', 'mass_unit', 'wtmass', 'subcase', 'mass_matrix', 'nodes'), path)
@@ -109,6 +113,11 @@ def load_model(source: str = DEFAULT_MODEL, **options) -> ModalModel:
         return modal_file.read_modal_file(path, source=source)
     raise ModelError('model must be builtin:paper_truss, a modal file (.npz), an FE-matrix '
                      f'folder or {fe_files.MANIFEST}, or a NASTRAN .op2 file, got {source!r}')
+
+
+def cutoff_for_psd(psd) -> float:
+    """Default extraction cutoff for an input PSD: `CUTOFF_FACTOR` x its upper frequency [Hz]."""
+    return CUTOFF_FACTOR * float(np.max(psd.freq_hz))
 
 
 def split_source(source: str) -> tuple[str, dict]:
