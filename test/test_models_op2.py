@@ -204,3 +204,19 @@ def test_bulk_param_fields():
     assert op2.bulk_params(lines) == {'WTMASS': '.00259', 'UNITSYS': 'N-MM', 'POST': '-1'}
     assert op2.nastran_real('2.59-3') == pytest.approx(0.00259)
     assert op2.nastran_real('1.+4') == 1e4
+
+
+def test_grids_in_a_local_displacement_frame_are_refused(tmp_path):
+    with open(OP2, 'rb') as stream:
+        data = bytearray(stream.read())
+    _, blocks, _ = op2.read_blocks(OP2)
+    geom1 = next(b for b in blocks if b.name == 'GEOM1')
+    grids = next(r for r in geom1.records if r[:8] == struct.pack('<ii', 4501, 45))
+    start = data.find(grids)
+    words = np.frombuffer(grids, '<i4')
+    assert words[3 + 2 * 11] == 3                          # the third GRID record is grid 3
+    struct.pack_into('<i', data, start + 4 * (3 + 2 * 11 + 8), 5)   # its CD field
+    (tmp_path / 'cd.op2').write_bytes(bytes(data))
+    with pytest.raises(ModelError, match=r'eigenvectors must be in the basic frame, got grid 3 '
+                                         r'with displacement system CD=5'):
+        load_model(str(tmp_path / 'cd.op2'))

@@ -557,7 +557,8 @@ def op2_modal_model(path, *, units: str | None = None, mass_unit: str | None = N
                          f'{int(modes.mode_numbers[j])} in {name}')
     moved = [int(g) for g in modes.point_ids[modes.point_types == 1]
              if modes.grid_cd.get(int(g), 0) != 0]
-    if moved and modes.table == 'OUGV1' and modes.bulk_params.get('OUGCORD', '') != 'BASIC':
+    basic_output = modes.bulk_params.get('OUGCORD', '').upper() == 'BASIC'
+    if moved and modes.table == 'OUGV1' and not basic_output:
         raise ModelError(f'eigenvectors must be in the basic frame, got grid {moved[0]} with '
                          f'displacement system CD={modes.grid_cd[moved[0]]} in {name} (set '
                          'PARAM,OUGCORD,BASIC)')
