@@ -42,8 +42,8 @@ def test_modal_method_with_all_modes_matches_nastran(truss, paper_psd, name, fc,
 def test_misprinted_row_is_about_one_g_lower():
     # Table 3, case B, 191.6 Hz, mu = 0.01 prints 11.60 / 11.62 g; every method gives ~10.6 g.
     (name, fc, mu), = MISPRINTED_ROWS
-    from randvib_ros.io.models import load_model
     from randvib_ros.core.psd import preset_psd
+    from randvib_ros.io.models import load_model
     load = evaluate_component(load_model(), preset_psd('paper'), **request(name, fc, mu))
     assert accel_to_g(load.sigma) == pytest.approx(10.60, abs=0.05)
 
