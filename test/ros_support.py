@@ -26,6 +26,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from randvib_ros.node.server import latched_qos
+from randvib_ros.node.tools import call_with_retry
 
 # Read by rcl when a context is initialised (not at import), inherited by child processes.
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
@@ -86,9 +87,9 @@ class Client:
         return future.result()
 
     def call(self, timeout_s: float = TIMEOUT_S, **fields) -> EvaluateComponent.Response:
-        """One evaluate request with these fields."""
-        return self.wait(self.evaluate.call_async(EvaluateComponent.Request(**fields)),
-                         timeout_s)
+        """One evaluate request with these fields (sent again if its answer is lost)."""
+        return call_with_retry(self.executor, self.evaluate,
+                               EvaluateComponent.Request(**fields), timeout_s)
 
     def send_goal(self, feedback: list | None = None, **fields):
         """Send a sweep goal; its accepted goal handle. Feedback messages go to `feedback`."""

@@ -8,6 +8,7 @@ import time
 
 import pytest
 from ros_support import ROOT, Client, Process, ros_context
+from ros_support import node_command as node_process_command
 import yaml
 
 from randvib_ros.cli import main
@@ -198,3 +199,22 @@ def test_interface_show_and_list(capsys):
                            'randvib_interfaces/srv/EvaluateComponent']
     status, _, err = run(capsys, 'ros', 'interface', 'show', 'randvib_interfaces/Nope')
     assert status == 2 and err.startswith('randvib: error: type must be an installed interface')
+
+
+def test_sweep_tool_fails_when_the_node_goes_away(tmp_path):
+    node = Process(node_process_command('-r', '__ns:=/leaving'), tmp_path / 'node.log')
+    with ros_context() as context:
+        client = Client(context, target='/leaving/randvib')
+        client.wait_ready()
+        client.close()
+    tool = Process([sys.executable, '-m', 'randvib_ros.cli', 'ros', 'sweep', '--target',
+                    '/leaving/randvib', '--timeout', '2', '--node', '8', '--fc',
+                    '20:2000:2000', '--mu', ','.join(['0.01'] * 500)], tmp_path / 'sweep.log')
+    deadline = time.monotonic() + 30
+    while 'sweep: ' not in tool.output() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert node.stop(signal.SIGINT) == 0, node.output()
+    assert tool.popen.wait(timeout=20) == 1
+    assert tool.output().splitlines()[-1] == ('randvib: error: action /leaving/randvib/sweep '
+                                              'went away before the sweep ended')
+    tool.stop()

@@ -14,7 +14,9 @@ Names (under the node's namespace and name, `/randvib/` by default):
   ``~/model_info`` (randvib_interfaces/msg/ModelInfo), both transient-local, depth 1.
 
 The evaluate service and the action live in separate callback groups on a multi-threaded
-executor, so evaluations are answered while a sweep runs.
+executor, so evaluations are answered while a sweep runs. Evaluations run one at a time, in
+arrival order (they hold the GIL: concurrent ones would only slow each other), from a
+request queue of `REQUEST_QUEUE_DEPTH`.
 """
 
 from __future__ import annotations

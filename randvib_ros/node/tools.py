@@ -11,6 +11,7 @@ import contextlib
 import itertools
 import json
 import os
+import signal
 import sys
 import time
 
@@ -36,6 +37,9 @@ TOPIC_TYPES = {'sweep_results': SweepResult, 'model_info': ModelInfo}
 
 ARRAY_FIELDS = ('frequency_hz', 'interface_psd', 'component_psd')
 """Response fields `call --no-arrays` leaves out."""
+
+RETRY_S = 2.0
+"""Seconds without an answer after which an evaluate request is sent again [s]."""
 
 _counter = itertools.count()
 
@@ -73,6 +77,27 @@ def dump(data: dict, as_json: bool) -> str:
     return yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=99).rstrip()
 
 
+def call_with_retry(executor, client, request, timeout_s: float, retry_s: float = RETRY_S):
+    """
+    Call an idempotent service; send the request again when no answer comes in `retry_s` [s].
+
+    A server drops its response when it has not yet discovered the client's response reader
+    (rmw_fastrtps waits 100 ms, then logs 'client will not receive response'), which a fresh
+    client on a loaded machine runs into although `wait_for_service` succeeded. Raises
+    `ToolError` after `timeout_s` [s] without an answer.
+    """
+    deadline = time.monotonic() + timeout_s
+    while True:
+        future = client.call_async(request)
+        executor.spin_until_future_complete(
+            future, timeout_sec=max(0.0, min(retry_s, deadline - time.monotonic())))
+        if future.done():
+            return future.result()
+        client.remove_pending_request(future)
+        if time.monotonic() >= deadline:
+            raise ToolError(f'service {client.srv_name}: no answer after {timeout_s:g} s')
+
+
 def _wait(executor, future, timeout_s: float | None, what: str):
     executor.spin_until_future_complete(future, timeout_sec=timeout_s)
     if not future.done():
@@ -95,7 +120,7 @@ def call_evaluate(target: str, request: EvaluateComponent.Request, timeout_s: fl
         client = node.create_client(EvaluateComponent, name)
         if not client.wait_for_service(timeout_sec=timeout_s):
             raise ToolError(f'service {name} not available after {timeout_s:g} s')
-        return _wait(executor, client.call_async(request), timeout_s, f'service {name}')
+        return call_with_retry(executor, client, request, timeout_s)
 
 
 def run_call(args) -> int:
@@ -175,8 +200,7 @@ def run_sweep_goal(target: str, goal: Sweep.Goal, timeout_s: float = 10.0, feedb
                 raise ToolError(f'action {name} rejected the goal (the node is stopping)')
             result = handle.get_result_async()
             try:
-                while not result.done():  # short waits keep Ctrl-C responsive
-                    executor.spin_once(timeout_sec=0.1)
+                _wait_for_result(executor, client, result, timeout_s, name)
             except KeyboardInterrupt:
                 _wait(executor, handle.cancel_goal_async(), timeout_s, f'cancel on {name}')
                 _wait(executor, result, timeout_s, f'action {name}')
@@ -184,6 +208,32 @@ def run_sweep_goal(target: str, goal: Sweep.Goal, timeout_s: float = 10.0, feedb
             return result.result()
         finally:
             client.destroy()
+
+
+def _wait_for_result(executor, client, result, timeout_s: float, name: str) -> None:
+    """Spin until `result` is done; `ToolError` once the server has been gone `timeout_s`."""
+    last_seen = time.monotonic()
+    while not result.done():
+        executor.spin_once(timeout_sec=0.1)          # short waits keep Ctrl-C responsive
+        if client.server_is_ready():
+            last_seen = time.monotonic()
+        elif time.monotonic() - last_seen > timeout_s:
+            raise ToolError(f'action {name} went away before the sweep ended')
+
+
+@contextlib.contextmanager
+def interruptible():
+    """
+    Make Ctrl-C raise KeyboardInterrupt inside the block, on which the tools clean up.
+
+    Also when SIGINT was ignored as Python started (a background job of a shell without job
+    control), which Python then leaves ignored.
+    """
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def run_sweep(args) -> int:
@@ -195,8 +245,9 @@ def run_sweep(args) -> int:
         damping_ratio=args.damping, modes=args.modes, method=args.method)
     bar = ProgressBar()
     try:
-        answer = run_sweep_goal(args.target, goal, args.timeout,
-                                lambda fb: bar.update(fb.points_done, fb.points_total))
+        with interruptible():
+            answer = run_sweep_goal(args.target, goal, args.timeout,
+                                    lambda fb: bar.update(fb.points_done, fb.points_total))
     except ToolError as exc:
         bar.close()
         return _fail(exc)
@@ -257,7 +308,9 @@ def run_echo(args) -> int:
         print(text if args.json else f'{text}\n---', flush=True)
 
     try:
-        count = echo(topic, show, once=args.once, timeout_s=args.timeout if args.once else None)
+        with interruptible():
+            count = echo(topic, show, once=args.once,
+                         timeout_s=args.timeout if args.once else None)
     except KeyboardInterrupt:
         return 0
     if args.once and not count:
