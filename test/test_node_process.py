@@ -1,13 +1,13 @@
 """The node as a real subprocess: service, action, latched topics, parameters, signals."""
 
 import signal
-import threading
 import time
 
 from action_msgs.msg import GoalStatus
 import numpy as np
 import pytest
 from randvib_interfaces.msg import ModelInfo, SweepResult
+from randvib_interfaces.srv import EvaluateComponent
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
@@ -17,6 +17,7 @@ from randvib_ros.core.analysis import evaluate_component
 from randvib_ros.core.sweep import sweep_component
 from randvib_ros.core.units import accel_psd_to_g2, accel_to_g
 from randvib_ros.io.psd_files import resolve_psd
+from randvib_ros.node.tools import call_with_retry
 
 LONG_SWEEP = dict(node_id=8, direction='x', fc_hz=[float(f) for f in range(20, 2020)],
                   mu=[0.001 * (k + 1) for k in range(500)])
@@ -205,26 +206,24 @@ def test_parameters_set_from_another_process(client, context, truss):
         client.node.destroy_client(setter)
 
 
-def test_concurrent_clients_are_all_answered(node_process, context):
-    clients = [Client(context, name=f'parallel_{k}') for k in range(4)]
-    answers = [None] * len(clients)
-
-    def work(k):
-        answers[k] = [clients[k].call(node_id=8, direction='x', hard_mounted_frequency=100.0 + k,
-                                      mass_ratio=0.01).success for _ in range(5)]
-
+def test_sixteen_simultaneous_requests_are_all_answered(client):
+    """More requests at once than ROS's default service queue (10) holds: none is lost."""
+    clients = [client.node.create_client(EvaluateComponent, '/randvib/evaluate_component')
+               for _ in range(16)]
     try:
-        for c in clients:
-            assert c.evaluate.wait_for_service(timeout_sec=10)
-        threads = [threading.Thread(target=work, args=(k,)) for k in range(len(clients))]
-        for t in threads:
-            t.start()
-        for t in threads:
-            t.join(timeout=30)
-        assert answers == [[True] * 5] * len(clients)
+        for k, c in enumerate(clients):           # each one matched by the server first
+            assert call_with_retry(client.executor, c, EvaluateComponent.Request(
+                node_id=8, direction='x', hard_mounted_frequency=100.0 + k, mass_ratio=0.01),
+                timeout_s=15).success
+        futures = [c.call_async(EvaluateComponent.Request(
+            node_id=8, direction='x', hard_mounted_frequency=200.0 + k, mass_ratio=0.01))
+            for k, c in enumerate(clients)]
+        assert client.spin_until(lambda: all(f.done() for f in futures), timeout_s=15)
+        assert all(f.result().success for f in futures)
+        assert len({f.result().sigma_g for f in futures}) == 16
     finally:
         for c in clients:
-            c.close()
+            client.node.destroy_client(c)
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
