@@ -168,13 +168,19 @@ def test_sweep_action_feedback_result_and_topic(graph, truss, paper_psd):
     assert published == answer.result.result
 
 
-def test_bad_goal_is_aborted_with_the_reason(graph):
-    _, client = graph
-    handle = client.send_goal(node_id=8, direction='x', fc_hz=[], mu=[0.01])
+@pytest.mark.parametrize('goal', [dict(node_id=8, direction='x', fc_hz=[], mu=[0.01]),
+                                  dict(node_id=8, direction='x', fc_hz=[100.0], mu=[-0.1]),
+                                  dict(node_id=1, direction='x', fc_hz=[100.0], mu=[0.01])])
+def test_bad_goal_is_aborted_with_the_reason(graph, goal):
+    node, client = graph
+    with pytest.raises(RandvibError) as raised:
+        sweep_component(node.settings.model, node.settings.psd,
+                        **goal_to_kwargs(Sweep.Goal(**goal), node.settings))
+    handle = client.send_goal(**goal)
     answer = client.wait(handle.get_result_async())
     assert answer.status == GoalStatus.STATUS_ABORTED
     assert not answer.result.success
-    assert answer.result.message.startswith('fc_hz must hold at least one frequency')
+    assert answer.result.message == str(raised.value)
 
 
 def test_cancel_stops_a_sweep_promptly(graph):

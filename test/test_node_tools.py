@@ -208,11 +208,12 @@ def test_sweep_tool_fails_when_the_node_goes_away(tmp_path):
         client.wait_ready()
         client.close()
     tool = Process([sys.executable, '-m', 'randvib_ros.cli', 'ros', 'sweep', '--target',
-                    '/leaving/randvib', '--timeout', '2', '--node', '8', '--fc',
+                    '/leaving/randvib', '--node', '8', '--fc',
                     '20:2000:2000', '--mu', ','.join(['0.01'] * 500)], tmp_path / 'sweep.log')
     deadline = time.monotonic() + 30
     while 'sweep: ' not in tool.output() and time.monotonic() < deadline:
         time.sleep(0.05)
+    assert 'sweep: ' in tool.output(), tool.output()
     assert node.stop(signal.SIGINT) == 0, node.output()
     assert tool.popen.wait(timeout=20) == 1
     assert tool.output().splitlines()[-1] == ('randvib: error: action /leaving/randvib/sweep '

@@ -41,6 +41,10 @@ ARRAY_FIELDS = ('frequency_hz', 'interface_psd', 'component_psd')
 RETRY_S = 2.0
 """Seconds without an answer after which an evaluate request is sent again [s]."""
 
+SERVER_GONE_S = 3.0
+"""Seconds a running sweep's action server may be missing from the graph before `sweep`
+gives up on it [s] (the node stopped or crashed)."""
+
 _counter = itertools.count()
 
 
@@ -200,7 +204,7 @@ def run_sweep_goal(target: str, goal: Sweep.Goal, timeout_s: float = 10.0, feedb
                 raise ToolError(f'action {name} rejected the goal (the node is stopping)')
             result = handle.get_result_async()
             try:
-                _wait_for_result(executor, client, result, timeout_s, name)
+                _wait_for_result(executor, client, result, name)
             except KeyboardInterrupt:
                 _wait(executor, handle.cancel_goal_async(), timeout_s, f'cancel on {name}')
                 _wait(executor, result, timeout_s, f'action {name}')
@@ -210,14 +214,14 @@ def run_sweep_goal(target: str, goal: Sweep.Goal, timeout_s: float = 10.0, feedb
             client.destroy()
 
 
-def _wait_for_result(executor, client, result, timeout_s: float, name: str) -> None:
-    """Spin until `result` is done; `ToolError` once the server has been gone `timeout_s`."""
+def _wait_for_result(executor, client, result, name: str) -> None:
+    """Spin until `result` is done; `ToolError` once the server is gone for `SERVER_GONE_S`."""
     last_seen = time.monotonic()
     while not result.done():
         executor.spin_once(timeout_sec=0.1)          # short waits keep Ctrl-C responsive
         if client.server_is_ready():
             last_seen = time.monotonic()
-        elif time.monotonic() - last_seen > timeout_s:
+        elif time.monotonic() - last_seen > SERVER_GONE_S:
             raise ToolError(f'action {name} went away before the sweep ended')
 
 
