@@ -15,6 +15,7 @@ from randvib_ros.io.modal_file import write_modal_file
 from randvib_ros.io.report import load_to_dict, sweep_to_dict
 from randvib_ros.node.convert import (
     goal_to_kwargs,
+    grid_from_sweep_result,
     message_to_dict,
     model_hash,
     model_info_from_model,
@@ -139,6 +140,12 @@ def test_sweep_result_layout(truss, paper_psd, defaults):
     assert result.method == 'paper' and result.damping_ratio == 0.05
     assert result.model_source == 'builtin:paper_truss'
     assert list(result.modes_used) == list(range(1, 25))
+    back = grid_from_sweep_result(result)
+    for name in ('sigma', 'miles_sigma', 'envelope_sigma'):
+        np.testing.assert_allclose(getattr(back, name), getattr(grid, name), rtol=1e-15)
+    for name in ('fc_hz', 'mu', 'component_mass', 'envelope_fc_hz'):
+        assert np.array_equal(getattr(back, name), getattr(grid, name))
+    assert back.modes_used == grid.modes_used and back.method == grid.method
 
 
 def test_model_info(truss, tmp_path):

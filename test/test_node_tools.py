@@ -97,10 +97,13 @@ def test_call_without_a_node_exits_1(capsys):
                    'after 0.3 s\n')
 
 
-def test_sweep_prints_the_result_and_progress(launched, capsys, truss):
+def test_sweep_prints_the_result_and_progress(launched, capsys, truss, tmp_path):
+    plot = tmp_path / 'sweep.png'
     status, out, err = run(capsys, 'ros', 'sweep', '--target', '/truss_a/randvib', '--node',
-                           '8', '--fc', '40:400:7', '--mu', '0.001,0.1', '--json')
+                           '8', '--fc', '40:400:7', '--mu', '0.001,0.1', '--json', '--plot',
+                           str(plot))
     assert status == 0
+    assert plot.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     data = json.loads(out)
     grid = sweep_component(truss, resolve_psd('paper'), fc_hz=data['fc_hz'], mu=[0.001, 0.1],
                            node_id=8, direction='x')

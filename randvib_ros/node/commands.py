@@ -71,6 +71,8 @@ def register(subparsers) -> None:
                            'progress bar (ros2 action send_goal --feedback)')
     _add_target(sweep)
     _add_request(sweep, many=True)
+    sweep.add_argument('--plot', metavar='FILE.png',
+                       help='draw sigma against f_c per mu, Miles and the envelope to a PNG')
     sweep.set_defaults(func=_run('tools', 'run_sweep'))
 
     echo = sub.add_parser('echo', help='print messages of ~/sweep_results or ~/model_info '

@@ -19,7 +19,7 @@ from randvib_interfaces.srv import EvaluateComponent
 from randvib_ros.core.analysis import ComponentLoad
 from randvib_ros.core.modal import ModalModel
 from randvib_ros.core.sweep import SweepGrid
-from randvib_ros.core.units import accel_psd_to_g2, accel_to_g
+from randvib_ros.core.units import STANDARD_GRAVITY, accel_psd_to_g2, accel_to_g
 from randvib_ros.io.modal_file import content_hash
 from randvib_ros.node.settings import NodeSettings
 
@@ -129,6 +129,23 @@ def sweep_result_from_grid(grid: SweepGrid, goal: Sweep.Goal, kwargs: dict, mode
     if stamp is not None:
         result.stamp = stamp
     return result
+
+
+def grid_from_sweep_result(result: SweepResult) -> SweepGrid:
+    """The core's `SweepGrid` (SI, sigma of shape (n_mu, n_fc)) back from a `SweepResult`."""
+    shape = (len(result.mu), len(result.fc_hz))
+
+    def accel(values_g):
+        return np.asarray(values_g, dtype=float) * STANDARD_GRAVITY
+
+    return SweepGrid(
+        fc_hz=np.asarray(result.fc_hz, dtype=float), mu=np.asarray(result.mu, dtype=float),
+        component_mass=np.asarray(result.component_mass, dtype=float),
+        sigma=accel(result.sigma_g).reshape(shape),
+        miles_sigma=accel(result.miles_sigma_g).reshape(shape),
+        envelope_sigma=accel(result.envelope_sigma_g),
+        envelope_fc_hz=np.asarray(result.envelope_fc_hz, dtype=float),
+        modes_used=[int(m) for m in result.modes_used], method=result.method)
 
 
 def model_hash(model: ModalModel) -> str:

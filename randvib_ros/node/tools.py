@@ -29,7 +29,7 @@ import yaml
 from randvib_ros.cli import EXIT_BAD_INPUT, parse_float_list
 from randvib_ros.core.errors import InputError
 from randvib_ros.node.commands import EXIT_FAILED, EXIT_INTERRUPTED
-from randvib_ros.node.convert import float_array, message_to_dict
+from randvib_ros.node.convert import float_array, grid_from_sweep_result, message_to_dict
 from randvib_ros.node.server import latched_qos
 
 TOPIC_TYPES = {'sweep_results': SweepResult, 'model_info': ModelInfo}
@@ -264,6 +264,12 @@ def run_sweep(args) -> int:
     if not result.success:
         print(f'randvib: error: {result.message}', file=sys.stderr)
         return EXIT_BAD_INPUT
+    if args.plot:
+        from randvib_ros.io import plots
+
+        plots.plot_sweep(grid_from_sweep_result(result.result),
+                         f'{args.target}: node {args.node} {args.direction} '
+                         f'({result.result.method} method)', args.plot)
     print(dump(message_to_dict(result.result), args.json))
     return 0
 
