@@ -115,7 +115,7 @@ def main(argv=None) -> int:
     parser.add_argument('--budget-gib', type=float, default=8.0,
                         help='predicted peak memory of the largest run [GiB]')
     parser.add_argument('--shape', default='panel', choices=('panel', 'boom'),
-                        help='panel: 3 node layers, 2:1 planform, grows in x and y; boom: 4 x 4 '
+                        help='panel: 3 node layers, 2:1 planform, grows in x and y; boom: 8 x 8 '
                              'node section, grows in x')
     parser.add_argument('--json', help='write the figures to this file')
     parser.add_argument('--child', nargs=3, help=argparse.SUPPRESS)

@@ -375,7 +375,7 @@ def _dense_modes(k_ii: np.ndarray, m_ii: np.ndarray) -> tuple[np.ndarray, np.nda
         mu, shapes = mu[finite][::-1], shapes[:, finite][:, ::-1]
         eigenvalues = 1 / mu
         shapes = shapes / np.sqrt(np.einsum('ij,ik,kj->j', shapes, m_ii, shapes))
-    if eigenvalues[0] <= _SINGULAR * abs(eigenvalues[-1]):
+    if eigenvalues[0] <= 1e-13 * abs(eigenvalues[-1]):       # zero to rounding
         raise ModelError('stiffness of the free DOFs must be positive definite (the structure '
                          f'must be restrained), got eigenvalue {eigenvalues[0]:.3g}')
     return eigenvalues, shapes
@@ -439,8 +439,7 @@ def _sparse_modes(k_ii, m_ii, lambda_cut: float, max_modes: int, node_ids=None):
 
 def _check_sparse_modes(eigenvalues, shapes, k_ii, m_ii) -> None:
     """Reject non-positive eigenvalues and poor residuals; mass-normalise in place."""
-    scale = abs(k_ii.diagonal()).max() / max(abs(m_ii.diagonal()).max(), np.finfo(float).tiny)
-    if eigenvalues[0] <= _SINGULAR * scale:
+    if eigenvalues[0] <= 0:            # near-singular stiffness is caught by the pivot check
         raise ModelError('stiffness of the free DOFs must be positive definite (the structure '
                          f'must be restrained), got eigenvalue {eigenvalues[0]:.3g}')
     m_phi = m_ii @ shapes

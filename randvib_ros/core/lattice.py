@@ -90,7 +90,7 @@ def panel_dimensions(dof_count: int, depth: int = 3, aspect: float = 2.0) -> tup
     return nx, ny, depth
 
 
-def boom_dimensions(dof_count: int, section: int = 4) -> tuple[int, int, int]:
+def boom_dimensions(dof_count: int, section: int = 8) -> tuple[int, int, int]:
     """Node counts (nx, ny, nz) of a boom-like lattice: a `section` x `section` node truss."""
     if dof_count < 3 * 2 * section**2:
         raise ModelError(f'dof_count must be at least {3 * 2 * section**2}, got {dof_count!r}')
