@@ -13,7 +13,7 @@ from randvib_ros.core.extraction import (
     completeness_of,
     extract_modes,
 )
-from randvib_ros.core.lattice import lattice_truss, panel_dimensions
+from randvib_ros.core.lattice import boom_dimensions, lattice_truss, panel_dimensions
 from randvib_ros.core.modal import solve_modes
 from randvib_ros.core.truss import FeModel, assemble_truss, paper_truss
 
@@ -111,6 +111,7 @@ def test_spatial_lattice_geometry():
     assert result.model.axes == (0, 1, 2)
     assert np.all(result.model.frequencies_hz > 0)
     assert panel_dimensions(100_000) == (148, 75, 3)
+    assert boom_dimensions(100_000) == (521, 8, 8)
 
 
 def _with_rotations(fe: FeModel, rotary_inertia: float) -> FeModel:
