@@ -38,6 +38,7 @@ import threading
 import yaml
 
 from randvib_ros.core.errors import InputError
+from randvib_ros.node.interfaces import ensure_ament_prefix
 from randvib_ros.node.settings import PARAMETER_DEFAULTS
 
 PACKAGE = 'randvib_ros'
@@ -88,8 +89,7 @@ def substitute(text: str) -> str:
     def share(match):
         from ament_index_python import PackageNotFoundError, get_package_share_directory
 
-        if not os.environ.get('AMENT_PREFIX_PATH'):
-            os.environ['AMENT_PREFIX_PATH'] = sys.prefix
+        ensure_ament_prefix()
         try:
             return get_package_share_directory(match.group(1))
         except PackageNotFoundError:

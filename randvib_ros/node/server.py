@@ -187,7 +187,7 @@ class RandvibNode(Node):
     # --- the sweep action -------------------------------------------------------------------
 
     def on_goal(self, goal: Sweep.Goal) -> GoalResponse:
-        """Accept every goal: a bad one ends aborted with the reason in its result."""
+        """Accept goals until the node stops: a bad one ends aborted with the reason."""
         return GoalResponse.REJECT if self._stopping.is_set() else GoalResponse.ACCEPT
 
     def on_cancel(self, goal_handle) -> CancelResponse:
