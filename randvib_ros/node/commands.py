@@ -23,7 +23,7 @@ def _add_target(parser) -> None:
     parser.add_argument('--target', default=DEFAULT_TARGET,
                         help=f'node to talk to, with its namespace (default {DEFAULT_TARGET})')
     parser.add_argument('--timeout', type=float, default=10.0,
-                        help='seconds to wait for the node to appear (default 10)')
+                        help='seconds to wait for the node and for its answer (default 10)')
 
 
 def _add_request(parser, many: bool) -> None:

@@ -134,9 +134,12 @@ def run_call(args) -> int:
         node_id=args.node, direction=args.direction, excitation_direction=args.excitation,
         damping_ratio=args.damping, modes=args.modes, method=args.method)
     try:
-        response = call_evaluate(args.target, request, args.timeout)
+        with interruptible():
+            response = call_evaluate(args.target, request, args.timeout)
     except ToolError as exc:
         return _fail(exc)
+    except KeyboardInterrupt:
+        return EXIT_INTERRUPTED
     data = message_to_dict(response)
     if args.no_arrays:
         for field in ARRAY_FIELDS:
