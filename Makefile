@@ -7,7 +7,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 PIP := $(PY) -m pip install --quiet --disable-pip-version-check
 REQS := requirements/build.txt requirements/base.txt requirements/test.txt \
-	requirements/ros.txt requirements/ros-build.txt
+	requirements/ros.txt requirements/ros-build.txt requirements/models.txt
 # Named by the requirements' hash: any change to a pin reinstalls.
 STAMP := $(VENV)/.requirements-$(shell cat $(REQS) | sha256sum | cut -c1-16)
 OUTPUT := output
@@ -21,7 +21,8 @@ setup: $(STAMP)
 $(STAMP):
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PIP) -r requirements/build.txt
-	$(PIP) -r requirements/base.txt -r requirements/test.txt -r requirements/ros-build.txt
+	$(PIP) -r requirements/base.txt -r requirements/test.txt -r requirements/ros-build.txt \
+		-r requirements/models.txt
 	rm -f $(VENV)/.requirements-*
 	touch $@
 
@@ -29,6 +30,7 @@ lint: setup
 	$(PY) -m ruff check .
 
 test: setup
+	$(PY) -m ruff check .
 	$(PY) -m pytest
 
 run: setup

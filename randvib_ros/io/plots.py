@@ -49,7 +49,8 @@ def plot_mass_acceleration(curve: MassAccelerationCurve, title: str = '',
     ax = fig.add_subplot()
     ax.plot(curve.component_mass, accel_to_g(curve.sigma), 'o-', label='coupled envelope')
     ax.axhline(accel_to_g(curve.miles_sigma), color='k', ls='--', label='Miles (max over f_c)')
-    ax.axhline(accel_to_g(curve.limit_sigma), color='C2', ls=':', label='mu -> 0 limit (decoupled)')
+    ax.axhline(accel_to_g(curve.limit_sigma), color='C2', ls=':',
+               label='mu -> 0 limit (decoupled)')
     if curve.asymptote is not None:
         ax.axhline(accel_to_g(curve.asymptote.component_rms), color='C3', ls='-.',
                    label=f'Sec. III.B asymptote (mode {curve.asymptote.mode_number})')
