@@ -34,10 +34,7 @@ test: setup
 	$(PY) -m pytest
 
 run: setup
-	mkdir -p $(OUTPUT)
-	$(VENV)/bin/randvib validate
-	$(VENV)/bin/randvib evaluate --node 8 --direction x --fc 144.4 --mu 0.001
-	$(VENV)/bin/randvib sweep --node 8 --direction x --fc 20:500:60 --mu 0.001,0.01,0.1
+	scripts/main_job.sh
 
 clean:
 	rm -rf $(VENV) build *.egg-info $(OUTPUT)
