@@ -84,3 +84,22 @@ def test_batched_transfers_integrate_element_wise():
                           np.stack([a.freq_hz, b.freq_hz]), np.stack([a.zeta, b.zeta]))
     np.testing.assert_allclose(integral_abs2(batch, 1, 500),
                                [integral_abs2(a, 1, 500), integral_abs2(b, 1, 500)], rtol=1e-14)
+
+
+@seed(11)
+@settings(max_examples=40, deadline=None)
+@given(n_modes=st.integers(1, 5), zeta=st.floats(0.01, 0.3), data=st.data())
+def test_second_moment_closed_form_matches_quadrature(n_modes, zeta, data):
+    from randvib_ros.core.spectral import integral_f2_abs2
+
+    values = st.floats(-5, 5, allow_nan=False)
+    freq = np.sort(np.array(data.draw(st.lists(st.floats(5.0, 400.0), min_size=n_modes,
+                                               max_size=n_modes))))
+    coeffs = np.array(data.draw(st.lists(values, min_size=3 * n_modes, max_size=3 * n_modes)))
+    numerators = coeffs.reshape(n_modes, 3) * np.array([freq**2, freq, np.ones(n_modes)]).T
+    transfer = ModalTransfer(np.array(complex(data.draw(values))), numerators + 0j, freq,
+                             np.full(n_modes, zeta))
+    edges = np.unique(np.r_[1.0, 500.0, freq * (1 - zeta), freq, freq * (1 + zeta)])
+    edges = edges[(edges >= 1.0) & (edges <= 500.0)]
+    numeric = integrate_adaptive(lambda f: f**2 * np.abs(transfer(f)) ** 2, edges, rtol=1e-12)
+    assert integral_f2_abs2(transfer, 1.0, 500.0) == pytest.approx(numeric, rel=1e-8, abs=1e-6)

@@ -52,6 +52,15 @@ class ModalTransfer:
     def __call__(self, freq_hz) -> np.ndarray:
         """Evaluate H at `freq_hz` (n,) [Hz]: shape (..., n) complex."""
         f = np.asarray(freq_hz, dtype=float)
+        fj = self.freq_hz.reshape(-1, self.freq_hz.shape[-1])
+        zeta = self.zeta.reshape(fj.shape)
+        if np.all(fj == fj[0]) and np.all(zeta == zeta[0]):
+            # One set of modes for the whole batch: 1 / D_j(f) once, then matrix products.
+            inverse = 1.0 / (fj[0, :, None] ** 2 - f**2 + 2j * zeta[0, :, None] * fj[0, :, None]
+                             * f)
+            a, b, c = (self.numerators[..., k] for k in range(3))
+            return (self.constant[..., None] + a @ inverse + b @ (inverse * f)
+                    + c @ (inverse * f**2))
         fj = self.freq_hz[..., None]
         denominator = fj**2 - f**2 + 2j * self.zeta[..., None] * fj * f
         a, b, c = (self.numerators[..., k, None] for k in range(3))
@@ -117,16 +126,37 @@ def integral_abs2(transfer: ModalTransfer, f_lo: float, f_hi: float) -> np.ndarr
     is continuous over the band.
 
     """
+    return _partial_fraction_abs2(*transfer.pole_residue(), f_lo, f_hi)
+
+
+def integral_f2_abs2(transfer: ModalTransfer, f_lo: float, f_hi: float) -> np.ndarray:
+    """
+    Exact integral of f^2 |H(f)|^2 over [f_lo, f_hi] [Hz^3]: shape (...,).
+
+    Notes
+    -----
+    f H = h f + G(f) with G = sum_k r_k + sum_k r_k p_k / (f - p_k), since
+    f / (f - p) = 1 + p / (f - p); so int f^2 |H|^2 = |h|^2 (f_hi^3 - f_lo^3) / 3
+    + 2 Re(conj(h) int f G) + int |G|^2, the last by `integral_abs2`'s formula.
+    """
     h, poles, residues = transfer.pole_residue()
+    c = residues.sum(axis=-1)
+    weighted = residues * poles
     logs = np.log((f_hi - poles) / (f_lo - poles))
-    # sum_k sum_m r_k conj(r_m) (L_k - conj L_m) / (p_k - conj p_m) = 2 Re sum_k r_k L_k
-    # conj(s(conj p_k)) with s(z) = sum_m r_m / (z - p_m): one Cauchy sum per pole.
+    f_g = (c * (f_hi**2 - f_lo**2) / 2
+           + (weighted * ((f_hi - f_lo) + poles * logs)).sum(axis=-1))
+    return (np.abs(h) ** 2 * (f_hi**3 - f_lo**3) / 3 + 2 * (h.conj() * f_g).real
+            + _partial_fraction_abs2(c, poles, weighted, f_lo, f_hi))
+
+
+def _partial_fraction_abs2(h, poles, residues, f_lo, f_hi) -> np.ndarray:
+    """int |h + sum_k r_k / (f - p_k)|^2 df over [f_lo, f_hi] (see `integral_abs2`)."""
+    logs = np.log((f_hi - poles) / (f_lo - poles))
     s_at_conj = (residues[..., None, :]
                  / (poles.conj()[..., :, None] - poles[..., None, :])).sum(axis=-1)
-    total = (np.abs(h) ** 2 * (f_hi - f_lo)
-             + 2 * (h.conj() * (residues * logs).sum(axis=-1)).real
-             + 2 * (residues * logs * s_at_conj.conj()).sum(axis=-1).real)
-    return total
+    return (np.abs(h) ** 2 * (f_hi - f_lo)
+            + 2 * (h.conj() * (residues * logs).sum(axis=-1)).real
+            + 2 * (residues * logs * s_at_conj.conj()).sum(axis=-1).real)
 
 
 def spectral_moment(transfer: ModalTransfer, psd: PsdSpec, order: int = 0) -> np.ndarray:
@@ -153,8 +183,8 @@ def spectral_moment(transfer: ModalTransfer, psd: PsdSpec, order: int = 0) -> np
     total = np.zeros(flat.constant.shape)
     exponents = psd.exponents
     for k, (f_lo, f_hi) in enumerate(zip(psd.freq_hz[:-1], psd.freq_hz[1:])):
-        if order == 0 and exponents[k] == 0.0:
-            total += psd.level[k] * integral_abs2(flat, f_lo, f_hi)
+        if order in CLOSED_FORMS and exponents[k] == 0.0:
+            total += psd.level[k] * CLOSED_FORMS[order](flat, f_lo, f_hi)
             continue
         lo, hi, owner = _resonance_panels(flat.freq_hz, flat.zeta, f_lo, f_hi)
 
@@ -235,6 +265,9 @@ def integrate_panels(func, lo: np.ndarray, hi: np.ndarray, owner: np.ndarray, n_
         lo, hi = np.concatenate([lo, mid]), np.concatenate([mid, hi])
         owner, span = np.concatenate([owner, owner]), np.concatenate([span, span])
 
+
+CLOSED_FORMS = {0: integral_abs2, 2: integral_f2_abs2}
+"""Moments integrated in closed form on flat PSD segments, by order."""
 
 _EVALUATION_BLOCK = 1 << 21
 """Most (panel, node, mode) terms evaluated at once [-], to bound memory."""
