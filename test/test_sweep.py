@@ -115,3 +115,10 @@ def test_damping_models_differ_by_about_one_percent(truss, paper_psd):
                                  direction='x', method='receptance')
     ratio = receptance.envelope_sigma / modal.envelope_sigma
     assert np.all(np.abs(ratio - 1) < 0.03) and np.any(np.abs(ratio - 1) > 1e-3)
+
+
+def test_a_sweep_larger_than_the_limit_is_refused_up_front(truss, paper_psd):
+    with pytest.raises(InputError, match=r'sweep must have at most 1000 points \(fc_hz x mu\), '
+                                         r"got '2000 \(1000 x 2\)'"):
+        sweep_component(truss, paper_psd, fc_hz=np.geomspace(1, 500, 1000), mu=[0.1, 0.2],
+                        node_id=8, direction='x', max_points=1000)

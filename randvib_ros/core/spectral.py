@@ -138,6 +138,7 @@ def integral_f2_abs2(transfer: ModalTransfer, f_lo: float, f_hi: float) -> np.nd
     f H = h f + G(f) with G = sum_k r_k + sum_k r_k p_k / (f - p_k), since
     f / (f - p) = 1 + p / (f - p); so int f^2 |H|^2 = |h|^2 (f_hi^3 - f_lo^3) / 3
     + 2 Re(conj(h) int f G) + int |G|^2, the last by `integral_abs2`'s formula.
+
     """
     h, poles, residues = transfer.pole_residue()
     c = residues.sum(axis=-1)
@@ -150,7 +151,7 @@ def integral_f2_abs2(transfer: ModalTransfer, f_lo: float, f_hi: float) -> np.nd
 
 
 def _partial_fraction_abs2(h, poles, residues, f_lo, f_hi) -> np.ndarray:
-    """int |h + sum_k r_k / (f - p_k)|^2 df over [f_lo, f_hi] (see `integral_abs2`)."""
+    """Integral of |h + sum_k r_k / (f - p_k)|^2 over [f_lo, f_hi] (see `integral_abs2`)."""
     logs = np.log((f_hi - poles) / (f_lo - poles))
     s_at_conj = (residues[..., None, :]
                  / (poles.conj()[..., :, None] - poles[..., None, :])).sum(axis=-1)

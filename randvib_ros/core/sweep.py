@@ -23,7 +23,7 @@ from randvib_ros.core.analysis import (
     validate_components,
 )
 from randvib_ros.core.coupled import bare_transfer, component_transfer, solve_coupled
-from randvib_ros.core.errors import InputError
+from randvib_ros.core.errors import InputError, require
 from randvib_ros.core.estimates import miles_rms
 from randvib_ros.core.modal import ModalModel
 from randvib_ros.core.psd import PsdSpec
@@ -229,7 +229,8 @@ def refine_maxima(sigma_of: Callable, component_mass: np.ndarray, fc_grid: np.nd
 def sweep_component(model: ModalModel, psd: PsdSpec, *, fc_hz: Sequence[float],
                     mu: Sequence[float] | None = None,
                     component_mass: Sequence[float] | None = None,
-                    progress: Progress | None = None, **placement) -> SweepGrid:
+                    progress: Progress | None = None, max_points: int | None = None,
+                    **placement) -> SweepGrid:
     """
     Evaluate every (f_c, mu) pair of a grid, and each mass's envelope over f_c.
 
@@ -243,10 +244,17 @@ def sweep_component(model: ModalModel, psd: PsdSpec, *, fc_hz: Sequence[float],
         Mass ratios [-] or masses [kg]: exactly one of the two.
     progress : callable(done, total) -> bool, optional
         Called after each chunk of the grid; returning False cancels (`SweepCancelled`).
+    max_points : int, optional
+        Largest grid accepted (f_c count x mass count); a larger one is refused before any
+        work, with the limit in the message.
     **placement
         node_id, direction, excitation, damping, modes, method.
 
     """
+    if max_points is not None:
+        n_fc, n_mu = np.size(fc_hz), np.size(mu if mu is not None else component_mass)
+        require(n_fc * n_mu <= max_points, 'sweep', f'have at most {max_points} points '
+                '(fc_hz x mu)', f'{n_fc * n_mu} ({n_fc} x {n_mu})')
     where = resolve_placement(model, psd, **placement)
     if (mu is None) == (component_mass is None):
         raise InputError('mu or component_mass must be given, exactly one of the two, got '

@@ -98,6 +98,7 @@ def goal_to_kwargs(goal: Sweep.Goal, defaults: NodeSettings) -> dict:
         'node_id': goal.node_id,
         'direction': goal.direction,
         'excitation': goal.excitation_direction,
+        'max_points': defaults.max_sweep_points,
         **_overrides(goal.damping_ratio, goal.modes, goal.method, defaults),
     }
 

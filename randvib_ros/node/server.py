@@ -33,6 +33,7 @@ from randvib_interfaces.msg import ModelInfo, SweepResult
 from randvib_interfaces.srv import EvaluateComponent
 from rcl_interfaces.msg import (
     FloatingPointRange,
+    IntegerRange,
     ParameterDescriptor,
     ParameterType,
     SetParametersResult,
@@ -89,15 +90,17 @@ def service_qos() -> QoSProfile:
 
 
 def _descriptor(spec) -> ParameterDescriptor:
-    number = isinstance(spec.default, float)
+    kind = {float: ParameterType.PARAMETER_DOUBLE, int: ParameterType.PARAMETER_INTEGER,
+            str: ParameterType.PARAMETER_STRING}[type(spec.default)]
     descriptor = ParameterDescriptor(
-        name=spec.name,
-        type=ParameterType.PARAMETER_DOUBLE if number else ParameterType.PARAMETER_STRING,
-        description=spec.description,
+        name=spec.name, type=kind, description=spec.description,
         additional_constraints=spec.constraints)
-    if spec.range is not None:
+    if spec.range is not None and kind == ParameterType.PARAMETER_DOUBLE:
         descriptor.floating_point_range = [
             FloatingPointRange(from_value=spec.range[0], to_value=spec.range[1], step=0.0)]
+    elif spec.range is not None:
+        descriptor.integer_range = [
+            IntegerRange(from_value=spec.range[0], to_value=spec.range[1], step=1)]
     return descriptor
 
 

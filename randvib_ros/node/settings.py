@@ -19,6 +19,9 @@ from randvib_ros.core.psd import PRESET_NAMES, PsdSpec
 from randvib_ros.io.models import DEFAULT_MODEL, load_model
 from randvib_ros.io.psd_files import DEFAULT_PSD, resolve_psd
 
+DEFAULT_MAX_SWEEP_POINTS = 1_000_000
+"""Default limit of a sweep goal's grid [points]: about a minute of work, tens of MB."""
+
 
 @dataclass(frozen=True)
 class ParameterSpec:
@@ -29,7 +32,7 @@ class ParameterSpec:
     ----------
     name : str
         Parameter name.
-    default : str or float
+    default : str, int or float
         Value when neither the command line nor a params file sets it (its type is the
         parameter's type).
     description : str
@@ -42,7 +45,7 @@ class ParameterSpec:
     """
 
     name: str
-    default: str | float
+    default: str | int | float
     description: str
     constraints: str
     range: tuple[float, float] | None = None
@@ -68,10 +71,14 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   "coupled method used when a request leaves method empty: 'modal' or 'paper' "
                   '(Eq. 19 as printed)',
                   f"one of {', '.join(METHODS)}"),
+    ParameterSpec('max_sweep_points', DEFAULT_MAX_SWEEP_POINTS,
+                  'largest sweep grid (fc_hz x mu) a goal may ask for; larger ones are refused '
+                  'up front [-]',
+                  'an integer from 1 to 100000000', (1, 100_000_000)),
 )
 """The node's parameters, in declaration order."""
 
-PARAMETER_DEFAULTS: dict[str, str | float] = {p.name: p.default for p in PARAMETERS}
+PARAMETER_DEFAULTS: dict[str, str | int | float] = {p.name: p.default for p in PARAMETERS}
 """Default value of each parameter."""
 
 
@@ -94,6 +101,8 @@ class NodeSettings:
         Default mode selection, as given ('all', 'auto' or '1-5,7').
     method : str
         Default coupled method.
+    max_sweep_points : int
+        Largest sweep grid accepted [points].
 
     """
 
@@ -103,12 +112,13 @@ class NodeSettings:
     damping_ratio: float
     modes: str
     method: str
+    max_sweep_points: int = DEFAULT_MAX_SWEEP_POINTS
 
     def values(self) -> dict[str, str | float]:
         """The parameter values these settings came from."""
         return {'model': self.model.source, 'psd': self.psd_spec,
                 'damping_ratio': self.damping_ratio, 'modes': self.modes,
-                'method': self.method}
+                'method': self.method, 'max_sweep_points': self.max_sweep_points}
 
 
 def settings_from_parameters(values: Mapping[str, object]) -> NodeSettings:
@@ -135,5 +145,8 @@ def settings_from_parameters(values: Mapping[str, object]) -> NodeSettings:
                 modes)
     method = str(merged['method']).strip()
     require(method in METHODS, 'method', f'be one of {", ".join(METHODS)}', method)
+    limit = merged['max_sweep_points']
+    require(isinstance(limit, int) and 1 <= limit <= 100_000_000, 'max_sweep_points',
+            'be an integer from 1 to 100000000', limit)
     return NodeSettings(model=model, psd=psd, psd_spec=psd_spec, damping_ratio=damping_ratio,
-                        modes=modes or 'all', method=method)
+                        modes=modes or 'all', method=method, max_sweep_points=int(limit))
