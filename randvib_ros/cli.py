@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import os
 import sys
 import warnings
 
@@ -484,6 +485,10 @@ def main(argv=None) -> int:
     except RandvibError as exc:
         print(f'randvib: error: {exc}', file=sys.stderr)
         return EXIT_BAD_INPUT
+    except BrokenPipeError:
+        # The output went into a command that stopped reading (`| head`): not an error.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 if __name__ == '__main__':
