@@ -93,6 +93,26 @@ def content_hash(arrays: dict) -> str:
     return digest.hexdigest()
 
 
+def modal_arrays(model: ModalModel) -> dict[str, np.ndarray]:
+    """The arrays a modal file stores, with their file dtypes, in file order."""
+    arrays = {
+        'frequencies_hz': np.asarray(model.frequencies_hz, dtype=np.float64),
+        'shapes': np.asarray(model.shapes, dtype=np.float64),
+        'dof_node_ids': np.asarray(model.dof_node_ids, dtype=np.int64),
+        'dof_axes': np.asarray(model.dof_axes, dtype=np.int8),
+        'participation': np.asarray(model.participation, dtype=np.float64),
+        'rigid_body_mass': np.asarray(model.rigid_body_mass, dtype=np.float64),
+    }
+    if model.damping_ratio is not None:
+        arrays['damping_ratio'] = np.asarray(model.damping_ratio, dtype=np.float64)
+    return arrays
+
+
+def model_hash(model: ModalModel) -> str:
+    """SHA-256 (hex) of a model's modal data: the `content_sha256` its modal file records."""
+    return content_hash(modal_arrays(model))
+
+
 def write_modal_file(model: ModalModel, path, *, completeness: dict | None = None,
                      source_units: dict | None = None, provenance: dict | None = None,
                      damping_note: str | None = None) -> str:
@@ -114,17 +134,7 @@ def write_modal_file(model: ModalModel, path, *, completeness: dict | None = Non
     path = os.fspath(path)
     if not path.endswith(SUFFIX):
         path += SUFFIX
-    arrays = {
-        'frequencies_hz': np.asarray(model.frequencies_hz, dtype=np.float64),
-        'shapes': np.asarray(model.shapes, dtype=np.float64),
-        'dof_node_ids': np.asarray(model.dof_node_ids, dtype=np.int64),
-        'dof_axes': np.asarray(model.dof_axes, dtype=np.int8),
-        'participation': np.asarray(model.participation, dtype=np.float64),
-        'rigid_body_mass': np.asarray(model.rigid_body_mass, dtype=np.float64),
-    }
-    damping = getattr(model, 'damping_ratio', None)
-    if damping is not None:
-        arrays['damping_ratio'] = np.asarray(damping, dtype=np.float64)
+    arrays = modal_arrays(model)
     _check_arrays(arrays, path)
     base = dict(getattr(model, 'provenance', None) or {})
     header = {

@@ -20,7 +20,7 @@ from randvib_ros.core.analysis import ComponentLoad
 from randvib_ros.core.modal import ModalModel
 from randvib_ros.core.sweep import SweepGrid
 from randvib_ros.core.units import STANDARD_GRAVITY, accel_psd_to_g2, accel_to_g
-from randvib_ros.io.modal_file import content_hash
+from randvib_ros.io.modal_file import model_hash
 from randvib_ros.node.settings import NodeSettings
 
 
@@ -147,26 +147,6 @@ def grid_from_sweep_result(result: SweepResult) -> SweepGrid:
         envelope_sigma=accel(result.envelope_sigma_g),
         envelope_fc_hz=np.asarray(result.envelope_fc_hz, dtype=float),
         modes_used=[int(m) for m in result.modes_used], method=result.method)
-
-
-def model_hash(model: ModalModel) -> str:
-    """
-    SHA-256 (hex) of the modal data, the `content_sha256` a native modal file would record.
-
-    Same arrays, dtypes and order as `randvib_ros.io.modal_file.write_modal_file`, so the
-    hash a node publishes matches the file the model came from or would be written to.
-    """
-    arrays = {
-        'frequencies_hz': np.asarray(model.frequencies_hz, dtype=np.float64),
-        'shapes': np.asarray(model.shapes, dtype=np.float64),
-        'dof_node_ids': np.asarray(model.dof_node_ids, dtype=np.int64),
-        'dof_axes': np.asarray(model.dof_axes, dtype=np.int8),
-        'participation': np.asarray(model.participation, dtype=np.float64),
-        'rigid_body_mass': np.asarray(model.rigid_body_mass, dtype=np.float64),
-    }
-    if model.damping_ratio is not None:
-        arrays['damping_ratio'] = np.asarray(model.damping_ratio, dtype=np.float64)
-    return content_hash(arrays)
 
 
 def model_info_from_model(model: ModalModel) -> ModelInfo:
