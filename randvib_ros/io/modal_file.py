@@ -148,7 +148,8 @@ def write_modal_file(model: ModalModel, path, *, completeness: dict | None = Non
         'total_mass_kg': float(np.max(arrays['rigid_body_mass'])),
         'source_units': (source_units or base.get('source_units')
                          or parse_unit_system('SI').to_dict()),
-        'damping': (damping_note or base.get('damping')) if damping is not None else None,
+        'damping': ((damping_note or base.get('damping')) if model.damping_ratio is not None
+                    else None),
         'completeness': completeness or base.get('completeness'),
         'provenance': {
             **{k: v for k, v in base.items()
