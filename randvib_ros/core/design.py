@@ -299,7 +299,7 @@ def _crossing(fc, sigma, k, limit) -> float:
     return float(np.exp(np.log(fc[k]) + t * np.log(fc[k + 1] / fc[k])))
 
 
-TEST_SPEC_BREAKPOINTS = 6
+TEST_SPEC_BREAKPOINTS = 10
 """Default number of breakpoints of a derived test specification [-]."""
 
 
@@ -322,14 +322,21 @@ def envelope_spec(freq_hz: np.ndarray, psd: np.ndarray,
     Returns
     -------
     PsdSpec
-        Straight lines on log-log axes, at or above `psd` at every given frequency.
+        Straight lines on log-log axes, at or above `psd` at every given frequency: the one
+        of least mean square (grms^2) of two candidates.
 
     Notes
     -----
-    The upper convex hull of the points in log-log coordinates envelopes them with the least
-    area among concave envelopes; it is then simplified edge by edge: removing an edge
-    extends its two neighbours until they meet (or to the band end), which stays above the
-    hull, and the edge whose removal adds the least mean square goes first.
+    Candidate 1, through some of the given points: a chord from point i to point j
+    (log-log) lies above every point between them exactly when its slope is at least the
+    slope from i to each of them, so the admissible chords follow from a running maximum of
+    slopes; among paths of admissible chords from the first to the last point with at most
+    `breakpoints - 1` chords, dynamic programming picks the one of least area (each chord's
+    mean square is exact for a power-law segment). Such a path may not exist when the PSD
+    has many local peaks. Candidate 2, always there: the upper convex hull of the points in
+    log-log coordinates, simplified edge by edge (removing an edge extends its two
+    neighbours until they meet, or to the band end, which stays above the hull), the edge
+    whose removal adds the least mean square first.
 
     """
     require(breakpoints >= 2, 'breakpoints', 'be at least 2', breakpoints)
@@ -337,6 +344,50 @@ def envelope_spec(freq_hz: np.ndarray, psd: np.ndarray,
     level = np.asarray(psd, float)
     require(bool(np.all(level > 0)) and len(f) >= 2, 'psd', 'be positive at two or more '
             'frequencies to envelope', level[:3].tolist())
+    options = [_concave_envelope(f, level, breakpoints), _chord_envelope(f, level, breakpoints)]
+    freq, levels = min((o for o in options if o is not None),
+                       key=lambda o: PsdSpec(*o).mean_square())
+    return PsdSpec(freq, levels, name)
+
+
+def _chord_envelope(f: np.ndarray, level: np.ndarray, breakpoints: int):
+    """Least-area envelope through given points, or None when none has few enough chords."""
+    x, y = np.log(f), np.log(level)
+    n = len(x)
+    dx = x[None, :] - x[:, None]
+    with np.errstate(divide='ignore', invalid='ignore'):
+        slope = (y[None, :] - y[:, None]) / dx
+        upper = np.where(dx > 0, slope, -np.inf)
+        steepest = np.maximum.accumulate(upper, axis=1)        # max slope from i up to j
+        admissible = (dx > 0) & (upper >= np.roll(steepest, 1, axis=1) * (1 - 1e-12)
+                                 - 1e-12)
+        admissible[np.arange(n - 1), np.arange(1, n)] = True       # neighbours always are
+        # Mean square of the power-law chord from i to j: S_i f_i (r^(n+1) - 1) / (n + 1).
+        power = slope + 1
+        area = np.where(np.abs(power) < 1e-9, level[:, None] * f[:, None] * dx,
+                        level[:, None] * f[:, None] * np.expm1(power * dx) / power)
+    cost = np.where(admissible, area, np.inf)
+    reach = np.full(n, np.inf)                 # least area to each point with k chords
+    reach[0] = 0.0
+    parents, totals = [], []
+    for _ in range(breakpoints - 1):
+        candidates = reach[:, None] + cost
+        parent = np.argmin(candidates, axis=0)
+        reach = candidates[parent, np.arange(n)]
+        parents.append(parent)
+        totals.append(reach[-1])
+    if not np.isfinite(min(totals)):
+        return None
+    chords = int(np.argmin(totals))
+    path = [n - 1]
+    for parent in reversed(parents[:chords + 1]):
+        path.append(int(parent[path[-1]]))
+    path = path[::-1]
+    return f[path], level[path]
+
+
+def _concave_envelope(f: np.ndarray, level: np.ndarray, breakpoints: int):
+    """The log-log upper convex hull, simplified edge by edge to `breakpoints` vertices."""
     x, y = np.log(f), np.log(level)
     hull: list[int] = []
     for k in range(len(x)):                                  # monotone chain, upper hull
@@ -350,7 +401,7 @@ def envelope_spec(freq_hz: np.ndarray, psd: np.ndarray,
         vx, vy = min(candidates, key=lambda c: _mean_square(*c))
     freq = np.exp(vx)
     freq[[0, -1]] = f[[0, -1]]                # exactly the band ends, not exp(log(f))
-    return PsdSpec(freq, np.exp(vy), name)
+    return freq, np.exp(vy)
 
 
 def _cross(x, y, a, b, c) -> float:
