@@ -7,7 +7,8 @@ VENV := .venv
 PY := $(VENV)/bin/python
 PIP := $(PY) -m pip install --quiet --disable-pip-version-check
 REQS := requirements/build.txt requirements/base.txt requirements/test.txt \
-	requirements/ros.txt requirements/ros-build.txt requirements/models.txt
+	requirements/ros.txt requirements/ros-build.txt requirements/models.txt \
+	requirements/recording.txt
 # Named by the requirements' hash: any change to a pin reinstalls.
 STAMP := $(VENV)/.requirements-$(shell cat $(REQS) | sha256sum | cut -c1-16)
 OUTPUT := output
@@ -22,7 +23,7 @@ $(STAMP):
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PIP) -r requirements/build.txt
 	$(PIP) -r requirements/base.txt -r requirements/test.txt -r requirements/ros-build.txt \
-		-r requirements/models.txt
+		-r requirements/models.txt -r requirements/recording.txt
 	rm -f $(VENV)/.requirements-*
 	touch $@
 

@@ -13,6 +13,13 @@ Names (under the node's namespace and name, `/randvib/` by default):
 - topics ``~/sweep_results`` (randvib_interfaces/msg/SweepResult, every finished sweep) and
   ``~/model_info`` (randvib_interfaces/msg/ModelInfo), both transient-local, depth 1.
 
+With the `log_path` parameter set, the node records to an MCAP log (rosbag2 layout, see
+`randvib_ros.node.recorder`): every evaluate request and response as service events on
+``~/evaluate_component/_service_event``, every sweep result, the model info, and a metadata
+record of the package version, model and parameters in force; `log_max_size` and
+`log_max_duration` split it into numbered files. Setting `log_path` at run time closes the
+current log and opens the new one ('' stops recording).
+
 The evaluate service and the action live in separate callback groups on a multi-threaded
 executor, so evaluations are answered while a sweep runs. Evaluations run one at a time, in
 arrival order (they hold the GIL: concurrent ones would only slow each other), from a
@@ -46,6 +53,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from randvib_ros import __version__
 from randvib_ros.core.analysis import RandvibWarning, evaluate_component
 from randvib_ros.core.errors import RandvibError
 from randvib_ros.core.sweep import SweepCancelled, sweep_component
@@ -57,7 +65,15 @@ from randvib_ros.node.convert import (
     response_from_load,
     sweep_result_from_grid,
 )
+from randvib_ros.node.recorder import (
+    NodeRecorder,
+    RecordingConfig,
+    make_topic,
+    ros_type_name,
+    service_event_topic,
+)
 from randvib_ros.node.settings import PARAMETERS, NodeSettings, settings_from_parameters
+from randvib_ros.recording.layout import metadata_record
 
 NODE_NAME = 'randvib'
 """Default node name: the node's names resolve under /randvib/ (or /<namespace>/randvib/)."""
@@ -120,6 +136,7 @@ class RandvibNode(Node):
         except RandvibError:
             super().destroy_node()
             raise
+        self._recorder = None
         self.add_on_set_parameters_callback(self.on_set_parameters)
         self.add_post_set_parameters_callback(self.on_parameters_set)
 
@@ -133,6 +150,11 @@ class RandvibNode(Node):
         self._evaluate_srv = self.create_service(
             EvaluateComponent, '~/evaluate_component', self.on_evaluate,
             qos_profile=service_qos(), callback_group=MutuallyExclusiveCallbackGroup())
+        self._model_info = None
+        self._recorder = NodeRecorder(
+            self.get_logger().error, EvaluateComponent,
+            service_event_topic(self._evaluate_srv.service_name))
+        self._apply_recording(None)
         self._sweep_server = ActionServer(
             self, Sweep, '~/sweep', execute_callback=self.execute_sweep,
             goal_callback=self.on_goal, handle_accepted_callback=self.on_goal_accepted,
@@ -169,23 +191,81 @@ class RandvibNode(Node):
         if self._settings.model is not previous.model:
             self.publish_model_info()
             self.get_logger().info(f'model {self._settings.model.source} loaded')
+        self._apply_recording(previous)
 
     def publish_model_info(self) -> None:
-        """Publish the loaded model on ~/model_info (latched)."""
-        self._model_info_pub.publish(model_info_from_model(self._settings.model))
+        """Publish the loaded model on ~/model_info (latched), and record it."""
+        self._model_info = model_info_from_model(self._settings.model)
+        self._model_info_pub.publish(self._model_info)
+        if self._recorder is not None:
+            self._recorder.message(self._model_info_pub.topic_name, self._model_info)
+
+    # --- recording --------------------------------------------------------------------------
+
+    @property
+    def recorder(self) -> NodeRecorder:
+        """The MCAP recorder (its `files`, `failed` and `config`)."""
+        return self._recorder
+
+    @staticmethod
+    def _recording_config(settings: NodeSettings | None) -> RecordingConfig | None:
+        if settings is None or not settings.log_path:
+            return None
+        return RecordingConfig(settings.log_path, settings.log_max_size,
+                               settings.log_max_duration)
+
+    def _metadata(self) -> dict[str, str]:
+        model_info = self._model_info or model_info_from_model(self._settings.model)
+        return metadata_record(__version__, self.get_fully_qualified_name(),
+                               self._settings.model.source, model_info.model_hash,
+                               self._settings.values(), time.time_ns())
+
+    def _apply_recording(self, previous: NodeSettings | None) -> None:
+        """Open, change or close the log at start and after a parameter change."""
+        config = self._recording_config(self._settings)
+        before = self._recording_config(previous)
+        if previous is not None and config == before:
+            if config is not None:
+                self._recorder.metadata(self._metadata())      # the parameters now in force
+            return
+        if config is None:
+            if before is not None:
+                self._recorder.stop()
+                self.get_logger().info(f'recording to {before.path} stopped')
+            return
+        initial = []
+        if self._model_info is not None:
+            initial.append((self._model_info_pub.topic_name, self._model_info, time.time_ns()))
+        self._recorder.start(config, self._log_topics(), initial=initial,
+                             metadata=self._metadata())
+        self.get_logger().info(f'recording to {config.path}')
+
+    def _log_topics(self) -> list:
+        return [
+            make_topic(self._model_info_pub.topic_name, ros_type_name(ModelInfo),
+                       transient_local=True, depth=1),
+            make_topic(self._sweep_pub.topic_name, ros_type_name(SweepResult),
+                       transient_local=True, depth=1),
+            make_topic(self._recorder.event_topic, ros_type_name(EvaluateComponent.Event),
+                       depth=REQUEST_QUEUE_DEPTH),
+        ]
 
     # --- the evaluate service ---------------------------------------------------------------
 
     def on_evaluate(self, request: EvaluateComponent.Request,
                     response: EvaluateComponent.Response) -> EvaluateComponent.Response:
         """One component: sigma [g], the PSDs [g^2/Hz]; a refused request gets the reason."""
+        received_ns = time.time_ns()
         settings = self._settings
         try:
             load = evaluate_component(settings.model, settings.psd,
                                       **request_to_kwargs(request, settings))
         except RandvibError as exc:
-            return response_from_error(str(exc))
-        return response_from_load(load)
+            response = response_from_error(str(exc))
+        else:
+            response = response_from_load(load)
+        self._recorder.evaluation(request, response, received_ns, time.time_ns())
+        return response
 
     # --- the sweep action -------------------------------------------------------------------
 
@@ -252,6 +332,7 @@ class RandvibNode(Node):
         result = sweep_result_from_grid(grid, goal, kwargs, settings.model.source,
                                         stamp=self.get_clock().now().to_msg())
         self._sweep_pub.publish(result)
+        self._recorder.message(self._sweep_pub.topic_name, result)
         goal_handle.succeed()
         return Sweep.Result(success=True, message='', result=result)
 
@@ -270,8 +351,10 @@ class RandvibNode(Node):
         self._stopping.set()
 
     def destroy_node(self) -> None:
-        """Stop sweeps, then release the ROS entities."""
+        """Stop sweeps, close the log (summary and index), then release the ROS entities."""
         self.stop()
+        if self._recorder is not None:
+            self._recorder.stop()
         self._sweep_server.destroy()
         super().destroy_node()
 

@@ -22,6 +22,9 @@ from randvib_ros.io.psd_files import DEFAULT_PSD, resolve_psd
 DEFAULT_MAX_SWEEP_POINTS = 1_000_000
 """Default limit of a sweep goal's grid [points]: about a minute of work, tens of MB."""
 
+MAX_LOG_SIZE = 2**62
+"""Largest `log_max_size` accepted [B]."""
+
 
 @dataclass(frozen=True)
 class ParameterSpec:
@@ -75,6 +78,19 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   'largest sweep grid (fc_hz x mu) a goal may ask for; larger ones are refused '
                   'up front [-]',
                   'an integer from 1 to 100000000', (1, 100_000_000)),
+    ParameterSpec('log_path', '',
+                  "MCAP log of every evaluate request and response, sweep result and model "
+                  "info: a '.mcap' file, or a folder of numbered files (rosbag2 layout); "
+                  'empty = no recording; a change closes the current log and opens the new one',
+                  "empty, a path ending in '.mcap', or a folder path"),
+    ParameterSpec('log_max_size', 0,
+                  'split the log into numbered files before one exceeds this size [B]; '
+                  '0 = no size limit (rosbag2 --max-bag-size)',
+                  f'an integer from 0 to {MAX_LOG_SIZE}', (0, MAX_LOG_SIZE)),
+    ParameterSpec('log_max_duration', 0.0,
+                  'split the log into numbered files each spanning at most this time [s]; '
+                  '0 = no time limit (rosbag2 --max-bag-duration)',
+                  'from 0 to 1e9', (0.0, 1e9)),
 )
 """The node's parameters, in declaration order."""
 
@@ -103,6 +119,12 @@ class NodeSettings:
         Default coupled method.
     max_sweep_points : int
         Largest sweep grid accepted [points].
+    log_path : str
+        MCAP log file or folder; empty = no recording.
+    log_max_size : int
+        Size after which the log continues in a new numbered file [B]; 0 = none.
+    log_max_duration : float
+        Time span after which the log continues in a new numbered file [s]; 0 = none.
 
     """
 
@@ -113,12 +135,17 @@ class NodeSettings:
     modes: str
     method: str
     max_sweep_points: int = DEFAULT_MAX_SWEEP_POINTS
+    log_path: str = ''
+    log_max_size: int = 0
+    log_max_duration: float = 0.0
 
     def values(self) -> dict[str, str | float]:
         """The parameter values these settings came from."""
         return {'model': self.model.source, 'psd': self.psd_spec,
                 'damping_ratio': self.damping_ratio, 'modes': self.modes,
-                'method': self.method, 'max_sweep_points': self.max_sweep_points}
+                'method': self.method, 'max_sweep_points': self.max_sweep_points,
+                'log_path': self.log_path, 'log_max_size': self.log_max_size,
+                'log_max_duration': self.log_max_duration}
 
 
 def settings_from_parameters(values: Mapping[str, object]) -> NodeSettings:
@@ -148,5 +175,14 @@ def settings_from_parameters(values: Mapping[str, object]) -> NodeSettings:
     limit = merged['max_sweep_points']
     require(isinstance(limit, int) and 1 <= limit <= 100_000_000, 'max_sweep_points',
             'be an integer from 1 to 100000000', limit)
+    log_path = str(merged['log_path']).strip()
+    log_max_size = merged['log_max_size']
+    require(isinstance(log_max_size, int) and 0 <= log_max_size <= MAX_LOG_SIZE,
+            'log_max_size', f'be an integer from 0 to {MAX_LOG_SIZE} [B]', log_max_size)
+    log_max_duration = merged['log_max_duration']
+    require(isinstance(log_max_duration, (int, float)) and 0 <= log_max_duration <= 1e9,
+            'log_max_duration', 'be from 0 to 1e9 [s]', log_max_duration)
     return NodeSettings(model=model, psd=psd, psd_spec=psd_spec, damping_ratio=damping_ratio,
-                        modes=modes or 'all', method=method, max_sweep_points=int(limit))
+                        modes=modes or 'all', method=method, max_sweep_points=int(limit),
+                        log_path=log_path, log_max_size=int(log_max_size),
+                        log_max_duration=float(log_max_duration))
