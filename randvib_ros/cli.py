@@ -43,7 +43,8 @@ DEFAULT_ENVELOPE_MU = '1e-6,1e-5,1e-4,1e-3,3e-3,1e-2,3e-2,0.1'
 EXIT_BAD_INPUT = 2
 EXIT_CHECK_FAILED = 1
 
-COMMAND_MODULES: tuple[str, ...] = ('randvib_ros.node.commands', 'randvib_ros.model_cli')
+COMMAND_MODULES: tuple[str, ...] = ('randvib_ros.node.commands', 'randvib_ros.model_cli',
+                                    'randvib_ros.node.bag_commands')
 """Modules adding subcommand groups: each has `register(subparsers)` and imports ROS or
 MCAP only inside the functions it runs, so analysis commands never load them."""
 
