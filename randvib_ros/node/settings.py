@@ -22,6 +22,10 @@ from randvib_ros.io.psd_files import DEFAULT_PSD, resolve_psd
 DEFAULT_MAX_SWEEP_POINTS = 1_000_000
 """Default limit of a sweep goal's grid [points]: about a minute of work, tens of MB."""
 
+MAX_SWEEP_POINTS_LIMIT = 10_000_000
+"""Highest value `max_sweep_points` accepts [points]: a grid's own arrays take about 50 bytes a
+point (0.5 GB here); the evaluation itself runs in bounded chunks."""
+
 MAX_LOG_SIZE = 2**62
 """Largest `log_max_size` accepted [B]."""
 
@@ -77,7 +81,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec('max_sweep_points', DEFAULT_MAX_SWEEP_POINTS,
                   'largest sweep grid (fc_hz x mu) a goal may ask for; larger ones are refused '
                   'up front [-]',
-                  'an integer from 1 to 100000000', (1, 100_000_000)),
+                  f'an integer from 1 to {MAX_SWEEP_POINTS_LIMIT}', (1, MAX_SWEEP_POINTS_LIMIT)),
     ParameterSpec('log_path', '',
                   "MCAP log of every evaluate request and response, sweep result and model "
                   "info: a '.mcap' file, or a folder of numbered files (rosbag2 layout); "
@@ -173,8 +177,8 @@ def settings_from_parameters(values: Mapping[str, object]) -> NodeSettings:
     method = str(merged['method']).strip()
     require(method in METHODS, 'method', f'be one of {", ".join(METHODS)}', method)
     limit = merged['max_sweep_points']
-    require(isinstance(limit, int) and 1 <= limit <= 100_000_000, 'max_sweep_points',
-            'be an integer from 1 to 100000000', limit)
+    require(isinstance(limit, int) and 1 <= limit <= MAX_SWEEP_POINTS_LIMIT, 'max_sweep_points',
+            f'be an integer from 1 to {MAX_SWEEP_POINTS_LIMIT}', limit)
     log_path = str(merged['log_path']).strip()
     log_max_size = merged['log_max_size']
     require(isinstance(log_max_size, int) and 0 <= log_max_size <= MAX_LOG_SIZE,
