@@ -1,0 +1,343 @@
+"""MCAP logs without a ROS graph: layout, schemas, round trip, crashes, flushing, splits."""
+
+import os
+from pathlib import Path
+import subprocess
+import sys
+import textwrap
+import warnings
+
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+import numpy as np
+import pytest
+from randvib_interfaces.action import Sweep
+from randvib_interfaces.srv import EvaluateComponent
+from rclpy.serialization import serialize_message
+from service_msgs.msg import ServiceEventInfo
+import yaml
+
+from randvib_ros.core.analysis import evaluate_component
+from randvib_ros.core.sweep import sweep_component
+from randvib_ros.node.convert import (
+    goal_to_kwargs,
+    model_info_from_model,
+    response_from_load,
+    sweep_result_from_grid,
+)
+from randvib_ros.node.interfaces import definition_path, ensure_ament_prefix
+from randvib_ros.node.recorder import make_topic
+from randvib_ros.node.settings import settings_from_parameters
+from randvib_ros.recording.layout import (
+    DEFINITION_DELIMITER,
+    METADATA_NAME,
+    REQUEST_RECEIVED,
+    RESPONSE_SENT,
+    is_transient_local,
+    split_service_definition,
+)
+from randvib_ros.recording.reader import LogReader, decoder_factory
+from randvib_ros.recording.replay import replay
+from randvib_ros.recording.writer import LogWriter, RecordingError
+
+ensure_ament_prefix()
+ROOT = Path(__file__).resolve().parents[1]
+INFO = '/randvib/model_info'
+SWEEPS = '/randvib/sweep_results'
+EVENTS = '/randvib/evaluate_component/_service_event'
+T0 = 1_700_000_000_000_000_000
+
+
+class FakeClock:
+    def __init__(self):
+        self.now = 100.0
+
+    def __call__(self):
+        return self.now
+
+
+def assert_same(decoded, message):
+    """Every field of a generated message equals the decoded one (values, not bytes)."""
+    for name in message.get_fields_and_field_types():
+        sent, got = getattr(message, name), getattr(decoded, name)
+        if hasattr(sent, 'get_fields_and_field_types'):
+            assert_same(got, sent)
+        elif isinstance(sent, list) and sent and hasattr(sent[0], 'get_fields_and_field_types'):
+            assert len(got) == len(sent)
+            for a, b in zip(got, sent):
+                assert_same(a, b)
+        elif isinstance(sent, str) or (isinstance(sent, list) and sent
+                                       and isinstance(sent[0], str)):
+            assert list(got) == list(sent) if isinstance(sent, list) else got == sent, name
+        else:
+            np.testing.assert_array_equal(np.asarray(got), np.asarray(sent), err_msg=name)
+
+
+@pytest.fixture(scope='module')
+def topics():
+    return [make_topic(INFO, 'randvib_interfaces/msg/ModelInfo', True, 1),
+            make_topic(SWEEPS, 'randvib_interfaces/msg/SweepResult', True, 1),
+            make_topic(EVENTS, 'randvib_interfaces/srv/EvaluateComponent_Event', False, 256)]
+
+
+@pytest.fixture(scope='module')
+def messages(truss, paper_psd):
+    """A model info, two evaluate calls (one refused) as events, a small sweep."""
+    settings = settings_from_parameters({})
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore')
+        load = evaluate_component(truss, paper_psd, node_id=8, direction='x',
+                                  hard_mounted_frequency_hz=144.4, mass_ratio=0.001)
+        goal = Sweep.Goal(node_id=8, direction='x', fc_hz=[50.0, 100.0, 150.0],
+                          mu=[0.001, 0.01])
+        kwargs = goal_to_kwargs(goal, settings)
+        grid = sweep_component(truss, paper_psd, **kwargs)
+    request = EvaluateComponent.Request(node_id=8, direction='x', hard_mounted_frequency=144.4,
+                                        mass_ratio=0.001, modes='all')
+    refused = EvaluateComponent.Request(node_id=999, direction='x', hard_mounted_frequency=1.0,
+                                        mass_ratio=0.001)
+    out = [(INFO, model_info_from_model(truss))]
+    for seq, (req, resp) in enumerate([
+            (request, response_from_load(load)),
+            (refused, EvaluateComponent.Response(success=False, message='node_id must ...'))],
+            start=1):
+        for kind, field in ((REQUEST_RECEIVED, {'request': [req]}),
+                            (RESPONSE_SENT, {'response': [resp]})):
+            info = ServiceEventInfo(event_type=kind, sequence_number=seq)
+            info.stamp.sec = 1_700_000_000 + seq
+            out.append((EVENTS, EvaluateComponent.Event(info=info, **field)))
+    result = sweep_result_from_grid(grid, goal, kwargs, truss.source)
+    result.stamp.sec = 1_700_000_100
+    out.append((SWEEPS, result))
+    return out
+
+
+def write_log(path, topics, messages, **options):
+    with LogWriter(path, topics, **options) as writer:
+        writer.add_metadata(METADATA_NAME, {'package': 'randvib_ros', 'since_ns': '0',
+                                            'parameters': '{}'})
+        for k, (topic, message) in enumerate(messages):
+            writer.write(topic, serialize_message(message), T0 + k * 1_000_000)
+    return writer
+
+
+def sections(text):
+    """name -> text of each part of a ros2msg schema (the root under '')."""
+    parts = text.split(DEFINITION_DELIMITER + '\n')
+    out = {'': parts[0]}
+    for part in parts[1:]:
+        head, _, body = part.partition('\n')
+        assert head.startswith('MSG: ')
+        out[head[5:]] = body
+    return out
+
+
+def test_schemas_are_the_installed_definitions(topics):
+    info, sweeps, events = topics
+    share = definition_path('randvib_interfaces/msg/ModelInfo').parents[1]
+    time_text = definition_path('builtin_interfaces/msg/Time').read_text()
+    assert sections(info.definition) == {'': (share / 'msg/ModelInfo.msg').read_text()}
+    parts = sections(sweeps.definition)
+    assert parts[''].rstrip('\n') == (share / 'msg/SweepResult.msg').read_text().rstrip('\n')
+    assert parts['builtin_interfaces/msg/Time'] == time_text
+    request, response = split_service_definition((share / 'srv/EvaluateComponent.srv')
+                                                 .read_text())
+    parts = sections(events.definition)
+    assert parts[''].split() == [
+        'service_msgs/ServiceEventInfo', 'info',
+        'randvib_interfaces/EvaluateComponent_Request[<=1]', 'request',
+        'randvib_interfaces/EvaluateComponent_Response[<=1]', 'response']
+    assert parts['service_msgs/msg/ServiceEventInfo'].rstrip('\n') == definition_path(
+        'service_msgs/msg/ServiceEventInfo').read_text().rstrip('\n')
+    assert parts['builtin_interfaces/msg/Time'].rstrip('\n') == time_text.rstrip('\n')
+    assert parts['randvib_interfaces/srv/EvaluateComponent_Request'].rstrip('\n') == \
+        request.rstrip('\n')
+    assert parts['randvib_interfaces/srv/EvaluateComponent_Response'].rstrip('\n') == \
+        response.rstrip('\n')
+    assert events.type_hash.startswith('RIHS01_') and info.type_hash.startswith('RIHS01_')
+
+
+def test_round_trip_values_with_the_mcap_reader(tmp_path, topics, messages):
+    path = tmp_path / 'log.mcap'
+    write_log(path, topics, messages)
+    with open(path, 'rb') as handle:
+        reader = make_reader(handle, decoder_factories=[decoder_factory()])
+        assert reader.get_header().profile == 'ros2'
+        got = list(reader.iter_decoded_messages())
+    assert len(got) == len(messages)
+    for (schema, channel, _message, decoded), (topic, sent) in zip(got, messages):
+        assert channel.topic == topic and channel.message_encoding == 'cdr'
+        assert schema.encoding == 'ros2msg'
+        assert schema.name == {INFO: 'randvib_interfaces/msg/ModelInfo',
+                               SWEEPS: 'randvib_interfaces/msg/SweepResult',
+                               EVENTS: 'randvib_interfaces/srv/EvaluateComponent_Event'}[topic]
+        assert is_transient_local(channel.metadata['offered_qos_profiles']) == (topic != EVENTS)
+        assert_same(decoded, sent)
+    # the stock factory of mcap-ros2-support decodes the message topics as they are
+    with open(path, 'rb') as handle:
+        stock = list(make_reader(handle, decoder_factories=[DecoderFactory()])
+                     .iter_decoded_messages(topics=[INFO, SWEEPS]))
+    assert_same(stock[0][3], messages[0][1])
+    assert_same(stock[1][3], messages[-1][1])
+
+
+def test_stock_decoder_refuses_the_event_type_name(tmp_path, topics, messages):
+    """Why `decoder_factory()` exists: mcap-ros2-support 0.6.0 rejects '..._Event' names."""
+    path = tmp_path / 'log.mcap'
+    write_log(path, topics, messages)
+    with open(path, 'rb') as handle, pytest.raises(Exception, match='invalid message name'):
+        list(make_reader(handle, decoder_factories=[DecoderFactory()])
+             .iter_decoded_messages(topics=[EVENTS]))
+
+
+def test_every_truncation_yields_the_complete_chunks(tmp_path, topics, messages):
+    """A file cut anywhere (a crash) reads back every message of its complete chunks."""
+    path = tmp_path / 'full.mcap'
+    clock = FakeClock()
+    writer = LogWriter(path, topics, clock=clock, flush_period_s=1.0)
+    boundaries, written = [], 0
+    for k in range(12):
+        topic, message = messages[k % len(messages)]
+        writer.write(topic, serialize_message(message), T0 + k * 1000)
+        written += 1
+        if k % 3 == 2:
+            clock.now += 1.5
+            writer.tick()
+            boundaries.append((writer._sink.tell(), written))
+    writer.close()
+    data = path.read_bytes()
+    full = [(m.topic, m.data) for m in LogReader(path).messages()]
+    assert len(full) == 12 and LogReader(path).complete
+    cut_path = tmp_path / 'cut.mcap'
+    for cut in sorted(set(range(8, len(data), 97)) | {b for b, _ in boundaries}
+                      | {b - 1 for b, _ in boundaries}):
+        cut_path.write_bytes(data[:cut])
+        reader = LogReader(cut_path)
+        assert not reader.complete
+        got = [(m.topic, m.data) for m in reader.messages()]
+        assert got == full[:len(got)], cut
+        assert len(got) >= max([n for b, n in boundaries if b <= cut], default=0), cut
+
+
+def test_flush_budget_makes_messages_durable_while_open(tmp_path, topics, messages):
+    clock = FakeClock()
+    path = tmp_path / 'open.mcap'
+    writer = LogWriter(path, topics, clock=clock, flush_period_s=1.0)
+    writer.write(INFO, serialize_message(messages[0][1]), T0)
+    assert list(LogReader(path).messages()) == []          # still in the open chunk
+    clock.now += 0.5
+    writer.tick()
+    assert writer.seconds_to_flush() == pytest.approx(0.5)
+    clock.now += 0.6
+    writer.tick()
+    got = list(LogReader(path).decoded())
+    assert len(got) == 1 and got[0][1].model_hash == messages[0][1].model_hash
+    big = LogWriter(tmp_path / 'big.mcap', topics, clock=clock, chunk_size=20_000)
+    for k in range(6):                                      # about 11 kB per response event
+        big.write(EVENTS, serialize_message(messages[2][1]), T0 + k)
+    assert len(list(LogReader(big.path).messages())) >= 2   # flushed by size, no tick
+    writer.abandon()
+    big.abandon()
+
+
+def test_split_by_size_repeats_latched_messages_and_metadata(tmp_path, topics, messages):
+    events = [m for m in messages if m[0] == EVENTS]
+    stream = [messages[0]] + events * 8
+    writer = write_log(tmp_path / 'split.mcap', topics, stream, max_bytes=30_000)
+    files = writer.files
+    assert len(files) >= 3
+    assert [f.name for f in files] == [f'split_{k}.mcap' for k in range(len(files))]
+    reader = LogReader(tmp_path / 'split.mcap')
+    assert reader.files == files and reader.complete
+    for summary in reader.summary():
+        assert summary.complete and summary.topics[INFO].message_count == 1
+        assert summary.size < 30_000 + 8_000                 # limit plus its summary
+    assert sum(1 for m in reader.messages() if m.topic == EVENTS) == len(events) * 8
+    assert len(reader.metadata(METADATA_NAME)) == len(files)
+
+
+def test_split_by_duration_into_a_rosbag2_folder(tmp_path, topics, messages):
+    folder = tmp_path / 'bag'
+    with LogWriter(folder, topics, max_duration_s=0.0025) as writer:
+        for k in range(10):
+            writer.write(EVENTS, serialize_message(messages[1][1]), T0 + k * 1_000_000)
+    assert [f.name for f in writer.files] == [f'bag_{k}.mcap' for k in range(4)]
+    info = yaml.safe_load((folder / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert info['storage_identifier'] == 'mcap'
+    assert info['relative_file_paths'] == [f.name for f in writer.files]
+    assert [f['message_count'] for f in info['files']] == [3, 3, 3, 1]
+    assert info['message_count'] == 10
+    assert len(list(LogReader(folder).messages())) == 10
+
+
+def test_existing_file_and_unwritable_folder_raise(tmp_path, topics):
+    path = tmp_path / 'a.mcap'
+    LogWriter(path, topics).close()
+    with pytest.raises(RecordingError, match='exists'):
+        LogWriter(path, topics)
+    blocker = tmp_path / 'file'
+    blocker.write_text('not a folder')
+    with pytest.raises(RecordingError) as raised:
+        LogWriter(blocker / 'log.mcap', topics)
+    assert isinstance(raised.value.__cause__, (NotADirectoryError, FileExistsError))
+
+
+def test_file_size_limit_stops_writing_and_keeps_the_file_readable(tmp_path):
+    """EFBIG mid-run (RLIMIT_FSIZE, SIGXFSZ ignored): one RecordingError, file readable."""
+    script = textwrap.dedent(f"""
+        import resource, signal, sys
+        from rclpy.serialization import serialize_message
+        from randvib_interfaces.msg import ModelInfo
+        from randvib_ros.node.interfaces import ensure_ament_prefix
+        from randvib_ros.node.recorder import make_topic
+        from randvib_ros.recording.writer import LogWriter, RecordingError
+        ensure_ament_prefix()
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (60_000, 60_000))
+        topic = make_topic('/t', 'randvib_interfaces/msg/ModelInfo')
+        writer = LogWriter({str(tmp_path / 'full.mcap')!r}, [topic], chunk_size=4_000)
+        data = serialize_message(ModelInfo(frequencies_hz=[float(k) for k in range(500)]))
+        for k in range(100):
+            try:
+                writer.write('/t', data, {T0} + k)
+            except RecordingError as exc:
+                print(k, type(exc.__cause__).__name__, exc.__cause__.errno)
+                break
+        try:
+            writer.write('/t', data, 0)
+        except RecordingError:
+            print('refused after failure')
+    """)
+    result = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
+                            cwd=ROOT, env={**os.environ, 'PYTHONPATH': str(ROOT)}, timeout=60)
+    assert result.returncode == 0, result.stderr
+    failed_at, kind, errno = result.stdout.split('\n')[0].split()
+    assert kind == 'OSError' and int(errno) == 27 and 'refused after failure' in result.stdout
+    reader = LogReader(tmp_path / 'full.mcap')
+    assert not reader.complete
+    got = list(reader.decoded())
+    assert 0 < len(got) <= int(failed_at)
+    assert all(list(d.frequencies_hz) == [float(k) for k in range(500)] for _, d in got)
+
+
+def test_replay_keeps_the_original_spacing_divided_by_the_rate(tmp_path, topics, messages):
+    path = tmp_path / 'timed.mcap'
+    with LogWriter(path, topics) as writer:
+        for k, offset_s in enumerate((0.0, 0.5, 1.5)):
+            writer.write(EVENTS, serialize_message(messages[k + 1][1]),
+                         T0 + int(offset_s * 1e9))
+    clock = FakeClock()
+    start = clock.now
+    sent = []
+
+    def sleep(seconds):
+        clock.now += seconds
+
+    count = replay(LogReader(path).messages(), lambda m: sent.append((clock.now - start, m)),
+                   rate=2.0, clock=clock, sleep=sleep)
+    assert count == 3
+    assert [round(t, 9) for t, _ in sent] == [0.0, 0.25, 0.75]
+    assert [m.log_time_ns for _, m in sent] == sorted(m.log_time_ns for _, m in sent)
+    stopped = replay(LogReader(path).messages(), lambda m: None, rate=1.0, clock=clock,
+                     sleep=sleep, should_stop=lambda: clock.now - start > 1.0)
+    assert stopped == 1
