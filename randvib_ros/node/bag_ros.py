@@ -48,6 +48,9 @@ NODE_TOPICS = {
 TICK_S = 0.1
 """How often the recorder checks its flush budget [s]."""
 
+PARAMETERS_TIMEOUT_S = 5.0
+"""How long `record` waits for the node's parameter service at start [s]."""
+
 
 def message_class(type_name: str):
     """The generated Python class of 'pkg/msg/Name' or 'pkg/srv/Name_Event|_Request|...'."""
@@ -105,10 +108,10 @@ def _node_parameters(node, executor, target: str) -> dict | None:
 
     client = node.create_client(GetParameters, resolve_name(target, 'get_parameters'))
     try:
-        if not client.wait_for_service(timeout_sec=2.0):
+        if not client.wait_for_service(timeout_sec=PARAMETERS_TIMEOUT_S):
             return None
         future = client.call_async(GetParameters.Request(names=[p.name for p in PARAMETERS]))
-        executor.spin_until_future_complete(future, timeout_sec=3.0)
+        executor.spin_until_future_complete(future, timeout_sec=PARAMETERS_TIMEOUT_S)
         if not future.done():
             return None
         values = {}
@@ -130,6 +133,9 @@ def run_record(args) -> int:
         with interruptible(), client_node('record') as (node, executor):
             plan = _topic_plan(node, target, names)
             parameters = _node_parameters(node, executor, target)
+            if parameters is None:
+                print(f'randvib: warning: no parameters from {target}: the log gets no '
+                      'randvib metadata record', file=sys.stderr)
             topics = [make_topic(name, type_name, latched, 1 if latched else 256)
                       for name, type_name, latched in plan]
             writer = LogWriter(output, topics, max_bytes=args.max_bag_size,

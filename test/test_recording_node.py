@@ -1,0 +1,379 @@
+"""The node's MCAP log over real ROS: round trip, tools, replay, crash, faults, recorder."""
+
+import json
+import resource
+import signal
+import subprocess
+import sys
+import time
+
+from action_msgs.msg import GoalStatus
+from mcap.reader import make_reader
+import numpy as np
+import pytest
+from randvib_interfaces.msg import ModelInfo, SweepResult
+from randvib_interfaces.srv import EvaluateComponent
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message, serialize_message
+from ros_support import ROOT, TIMEOUT_S, Client, Process, child_env, node_command, ros_context
+from test_recording_files import assert_same
+
+from randvib_ros import __version__
+from randvib_ros.cli import main as randvib
+from randvib_ros.node.convert import model_hash
+from randvib_ros.node.recorder import make_topic
+from randvib_ros.recording.layout import METADATA_NAME, REQUEST_RECEIVED, RESPONSE_SENT
+from randvib_ros.recording.reader import LogReader, decoder_factory
+from randvib_ros.recording.writer import FLUSH_PERIOD_S, LogWriter
+
+CALLS = [
+    dict(node_id=8, direction='x', hard_mounted_frequency=144.4, mass_ratio=0.001),
+    dict(node_id=5, direction='y', hard_mounted_frequency=92.0, component_mass=2.5,
+         excitation_direction='x', damping_ratio=0.03, modes='1-9', method='paper'),
+    dict(node_id=999, direction='x', hard_mounted_frequency=100.0, mass_ratio=0.01),
+]
+SWEEP = dict(node_id=8, direction='x', fc_hz=[40.0, 80.0, 144.4, 300.0], mu=[0.001, 0.01])
+
+
+def event_topic(ns):
+    return f'/{ns}/randvib/evaluate_component/_service_event'
+
+
+def request_fields(request):
+    return {k: getattr(request, k) for k in EvaluateComponent.Request.get_fields_and_field_types()}
+
+
+def set_parameter(client, target, name, value):
+    setter = client.node.create_client(SetParameters, f'{target}/set_parameters')
+    try:
+        assert setter.wait_for_service(timeout_sec=TIMEOUT_S)
+        request = SetParameters.Request(parameters=[ParameterMsg(
+            name=name, value=ParameterValue(type=ParameterType.PARAMETER_STRING,
+                                            string_value=value))])
+        result = client.wait(setter.call_async(request)).results[0]
+        assert result.successful, result.reason
+    finally:
+        client.node.destroy_client(setter)
+
+
+def logged_calls(path, ns):
+    """(request, response, request time, response time) per evaluate call in a log."""
+    reader = LogReader(path)
+    requests, out = {}, []
+    for message, event in reader.decoded([event_topic(ns)]):
+        if event.info.event_type == REQUEST_RECEIVED:
+            requests[event.info.sequence_number] = (event.request[0], message.log_time_ns)
+        elif event.info.event_type == RESPONSE_SENT:
+            request, stamp = requests.pop(event.info.sequence_number)
+            out.append((request, event.response[0], stamp, message.log_time_ns))
+    assert not requests
+    return out
+
+
+@pytest.fixture(scope='module')
+def context():
+    with ros_context() as context:
+        yield context
+
+
+@pytest.fixture(scope='module')
+def recorded(tmp_path_factory, context):
+    """A node run with log_path set: three calls (one refused) and a sweep, then SIGINT."""
+    folder = tmp_path_factory.mktemp('recorded')
+    log = folder / 'run.mcap'
+    process = Process(node_command('-r', '__ns:=/rec', '-p', f'log_path:={log}'),
+                      folder / 'node.log')
+    client = Client(context, target='/rec/randvib')
+    try:
+        client.wait_ready()
+        info = client.latest(ModelInfo, '/rec/randvib/model_info')
+        calls = [(fields, client.call(**fields)) for fields in CALLS]
+        handle = client.send_goal(**SWEEP)
+        answer = client.wait(handle.get_result_async())
+        assert answer.status == GoalStatus.STATUS_SUCCEEDED
+    finally:
+        client.close()
+    assert process.stop(signal.SIGINT) == 0, process.output()
+    return dict(log=log, folder=folder, info=info, calls=calls, sweep=answer.result.result,
+                output=process.output())
+
+
+def test_log_decodes_to_what_the_node_sent(recorded, truss):
+    log = recorded['log']
+    with open(log, 'rb') as handle:
+        reader = make_reader(handle, decoder_factories=[decoder_factory()])
+        assert reader.get_header().profile == 'ros2'
+        decoded = {}
+        for schema, channel, message, value in reader.iter_decoded_messages():
+            decoded.setdefault(channel.topic, []).append((schema, message, value))
+    assert set(decoded) == {'/rec/randvib/model_info', '/rec/randvib/sweep_results',
+                            event_topic('rec')}
+    (schema, _, info), = decoded['/rec/randvib/model_info']
+    assert schema.name == 'randvib_interfaces/msg/ModelInfo'
+    assert_same(info, recorded['info'])
+    (schema, _, sweep), = decoded['/rec/randvib/sweep_results']
+    assert schema.name == 'randvib_interfaces/msg/SweepResult'
+    assert_same(sweep, recorded['sweep'])
+    calls = logged_calls(log, 'rec')
+    for fields, response in recorded['calls']:
+        sent = EvaluateComponent.Request(**fields)
+        matches = [c for c in calls if request_fields(c[0]) == request_fields(sent)]
+        assert matches, fields
+        for request, logged, received_ns, sent_ns in matches:
+            assert_same(request, sent)
+            assert_same(logged, response)
+            assert received_ns <= sent_ns
+    assert any(not c[1].success and c[1].message.startswith('node') for c in calls)
+    metadata = LogReader(log).run_metadata()
+    assert metadata[0]['package_version'] == __version__
+    assert metadata[0]['model_source'] == truss.source
+    assert metadata[0]['model_hash'] == model_hash(truss) == recorded['info'].model_hash
+    assert metadata[0]['parameters']['psd'] == 'paper'
+    assert metadata[0]['parameters']['log_path'] == str(log)
+    assert LogReader(log).complete                           # closed cleanly on SIGINT
+    assert f'recording to {log}' in recorded['output']
+
+
+def test_bag_info_lists_topics_types_counts(recorded, capsys):
+    assert randvib(['bag', 'info', str(recorded['log'])]) == 0
+    out = capsys.readouterr().out
+    assert 'closed cleanly' in out
+    assert ('Topic: /rec/randvib/sweep_results | Type: randvib_interfaces/msg/SweepResult | '
+            'Count: 1') in out
+    calls = len(logged_calls(recorded['log'], 'rec'))
+    assert (f'Service: /rec/randvib/evaluate_component | Type: '
+            f'randvib_interfaces/srv/EvaluateComponent | Request Count: {calls} | '
+            f'Response Count: {calls}') in out
+    assert randvib(['bag', 'info', '--json', str(recorded['log'])]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data['messages'] == 2 + 2 * calls and data['duration_s'] > 0
+    assert data['metadata'][0]['model_source'] == 'builtin:paper_truss'
+
+
+def tampered_copy(source, target, ns):
+    """The log rewritten with the first successful response's sigma_g 0.1 % higher."""
+    reader = LogReader(source)
+    topics = {t.name: t for f in reader.summary() for t in f.topics.values()}
+    changed = False
+    with LogWriter(target, [make_topic(name, t.type_name) for name, t in topics.items()]) as out:
+        for name, data in reader.metadata():
+            out.add_metadata(name, data)
+        for message in reader.messages():
+            data = message.data
+            if message.topic == event_topic(ns) and not changed:
+                event = deserialize_message(data, EvaluateComponent.Event)
+                if event.response and event.response[0].success:
+                    event.response[0].sigma_g *= 1.001
+                    data, changed = serialize_message(event), True
+            out.write(message.topic, data, message.log_time_ns)
+    assert changed
+
+
+def test_verify_passes_on_the_log_and_fails_on_a_tampered_one(recorded, capsys, tmp_path):
+    assert randvib(['bag', 'verify', str(recorded['log'])]) == 0
+    out = capsys.readouterr().out
+    assert 'PASS' in out and '1 sweeps' in out
+    tampered = tmp_path / 'tampered.mcap'
+    tampered_copy(recorded['log'], tampered, 'rec')
+    assert randvib(['bag', 'verify', '--json', str(tampered)]) == 1
+    data = json.loads(capsys.readouterr().out)
+    assert not data['ok']
+    assert data['evaluate']['sigma_g']['largest'] == pytest.approx(0.001 / 1.001, rel=1e-6)
+    assert data['evaluate']['peak_g']['largest'] == 0.0
+    assert randvib(['bag', 'verify', '--tolerance', '0.01', str(tampered)]) == 0
+    capsys.readouterr()
+
+
+def test_export_sweeps_to_json_and_csv(recorded, tmp_path, capsys):
+    sweep = recorded['sweep']
+    assert randvib(['bag', 'export', str(recorded['log']), '-o', str(tmp_path / 's.json')]) == 0
+    (record,) = json.loads((tmp_path / 's.json').read_text())
+    assert record['fc_hz'] == list(sweep.fc_hz) and record['mu'] == list(sweep.mu)
+    np.testing.assert_array_equal(np.ravel(record['sigma_g']), sweep.sigma_g)
+    np.testing.assert_array_equal(record['envelope_sigma_g'], sweep.envelope_sigma_g)
+    assert randvib(['bag', 'export', str(recorded['log']), '--format', 'csv']) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert lines[0].startswith('sweep,log_time_ns,stamp_s,model_source')
+    assert len(lines) == 1 + len(sweep.fc_hz) * len(sweep.mu)
+    row = lines[1].split(',')
+    assert float(row[12]) == sweep.sigma_g[0] and float(row[11]) == sweep.fc_hz[0]
+
+
+def test_replay_publishes_the_log_in_order(recorded, context, tmp_path):
+    reader = LogReader(recorded['log'])
+    expected = [(m.topic, m.log_time_ns) for m in reader.messages()]
+    client = Client(context, target='/rec/randvib', name='replay_listener')
+    got = []
+    types = {'/rec/randvib/model_info': ModelInfo, '/rec/randvib/sweep_results': SweepResult,
+             event_topic('rec'): EvaluateComponent.Event}
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.VOLATILE)
+    for topic, kind in types.items():
+        client.node.create_subscription(kind, topic, lambda m, t=topic: got.append((t, m)), qos)
+    started = time.monotonic()
+    replayer = Process([sys.executable, '-m', 'randvib_ros.cli', 'bag', 'replay',
+                        str(recorded['log']), '--rate', '4', '--wait-for-subscribers', '10'],
+                       tmp_path / 'replay.log')
+    try:
+        assert client.spin_until(lambda: len(got) == len(expected) or
+                                 replayer.popen.poll() not in (None, 0), timeout_s=30)
+        assert client.spin_until(lambda: replayer.popen.poll() is not None, timeout_s=15)
+    finally:
+        status = replayer.stop()
+        client.close()
+    assert status == 0, replayer.output()
+    assert [t for t, _ in got] == [t for t, _ in expected]
+    span = (expected[-1][1] - expected[0][1]) / 1e9
+    assert time.monotonic() - started >= span / 4
+    logged = [value for _, value in reader.decoded()]
+    for (_, received), value in zip(got, logged):
+        assert_same(value, received)
+    assert f'replayed {len(expected)} messages' in replayer.output()
+
+
+def test_log_path_parameter_turns_recording_on_and_off(tmp_path, context):
+    process = Process(node_command('-r', '__ns:=/toggle'), tmp_path / 'node.log')
+    client = Client(context, target='/toggle/randvib')
+    first, second = tmp_path / 'first.mcap', tmp_path / 'logs' / 'second.mcap'
+    try:
+        client.wait_ready()
+        client.call(**CALLS[0])
+        assert not first.exists()
+        set_parameter(client, '/toggle/randvib', 'log_path', str(first))
+        client.call(**dict(CALLS[0], hard_mounted_frequency=101.0))
+        set_parameter(client, '/toggle/randvib', 'log_path', '')
+        assert LogReader(first).complete                     # closed when switched off
+        client.call(**dict(CALLS[0], hard_mounted_frequency=102.0))
+        set_parameter(client, '/toggle/randvib', 'psd', 'gevs-acceptance')
+        set_parameter(client, '/toggle/randvib', 'log_path', str(second))
+        client.call(**dict(CALLS[0], hard_mounted_frequency=103.0))
+    finally:
+        client.close()
+    assert process.stop(signal.SIGINT) == 0, process.output()
+    assert [c[0].hard_mounted_frequency for c in logged_calls(first, 'toggle')] == [101.0]
+    assert [c[0].hard_mounted_frequency for c in logged_calls(second, 'toggle')] == [103.0]
+    for path in (first, second):
+        topics = {m.topic for m in LogReader(path).messages()}
+        assert '/toggle/randvib/model_info' in topics            # latched info repeated
+    assert LogReader(second).run_metadata()[-1]['parameters']['psd'] == 'gevs-acceptance'
+    assert randvib(['bag', 'verify', str(second)]) == 0
+
+
+def test_sigkill_loses_at_most_the_last_chunk(tmp_path, context):
+    log = tmp_path / 'crash.mcap'
+    process = Process(node_command('-r', '__ns:=/crash', '-p', f'log_path:={log}'),
+                      tmp_path / 'node.log')
+    client = Client(context, target='/crash/randvib')
+    answered = []
+    try:
+        client.wait_ready()
+        end = time.monotonic() + 2.5 * FLUSH_PERIOD_S
+        k = 0
+        while time.monotonic() < end:
+            fc = 50.0 + k
+            assert client.call(**dict(CALLS[0], hard_mounted_frequency=fc)).success
+            answered.append((time.monotonic(), fc))
+            k += 1
+        process.popen.send_signal(signal.SIGKILL)
+        killed = time.monotonic()
+        process.popen.wait(timeout=TIMEOUT_S)
+    finally:
+        client.close()
+        process.stop()
+    reader = LogReader(log)
+    assert not reader.complete                                 # no summary after SIGKILL
+    logged = {c[0].hard_mounted_frequency for c in logged_calls(log, 'crash')}
+    durable = {fc for t, fc in answered if t < killed - FLUSH_PERIOD_S - 0.3}
+    assert durable and durable <= logged, (sorted(durable - logged), len(answered))
+    assert logged <= {fc for _, fc in answered}
+    assert any(m.topic == '/crash/randvib/model_info' for m in reader.messages())
+    assert randvib(['bag', 'verify', str(log)]) == 0
+
+
+def test_unwritable_log_folder_keeps_the_node_serving(tmp_path, context):
+    blocker = tmp_path / 'not_a_folder'
+    blocker.write_text('')
+    process = Process(node_command('-r', '__ns:=/nowrite', '-p',
+                                   f'log_path:={blocker / "run.mcap"}'), tmp_path / 'node.log')
+    client = Client(context, target='/nowrite/randvib')
+    try:
+        client.wait_ready()
+        for fc in (60.0, 70.0):
+            assert client.call(**dict(CALLS[0], hard_mounted_frequency=fc)).success
+    finally:
+        client.close()
+    assert process.stop(signal.SIGINT) == 0, process.output()
+    assert process.output().count('recording stopped, the node keeps serving') == 1
+
+
+def _limited(size: int):
+    def limit():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (size, size))
+    return limit
+
+
+def test_full_disk_mid_run_keeps_the_node_serving(tmp_path, context):
+    log = tmp_path / 'full.mcap'
+    output = open(tmp_path / 'node.log', 'w')
+    popen = subprocess.Popen(node_command('-r', '__ns:=/full', '-p', f'log_path:={log}'),
+                             stdout=output, stderr=subprocess.STDOUT, env=child_env(), cwd=ROOT,
+                             preexec_fn=_limited(48_000))
+    client = Client(context, target='/full/randvib')
+    try:
+        client.wait_ready()
+        for k in range(12):
+            assert client.call(**dict(CALLS[0], hard_mounted_frequency=60.0 + k)).success
+            client.spin_for(0.15)
+        assert client.call(**CALLS[0]).success                   # still serving after it
+    finally:
+        client.close()
+        popen.send_signal(signal.SIGINT)
+        status = popen.wait(timeout=TIMEOUT_S)
+        output.close()
+    text = (tmp_path / 'node.log').read_text()
+    assert status == 0, text
+    assert text.count('recording stopped, the node keeps serving') == 1
+    assert 'File too large' in text
+    assert log.stat().st_size <= 48_000
+    calls = logged_calls(log, 'full') if LogReader(log).summary()[0].message_count else []
+    reader = LogReader(log)
+    assert not reader.complete and reader.summary()[0].message_count >= 1
+    assert all(c[1].success for c in calls)
+
+
+def test_external_recorder_records_the_node_topics(tmp_path, context):
+    process = Process(node_command('-r', '__ns:=/ext', '-p', 'psd:=gevs-qual'),
+                      tmp_path / 'node.log')
+    out = tmp_path / 'external'
+    client = Client(context, target='/ext/randvib')
+    recorder = None
+    try:
+        client.wait_ready()
+        recorder = Process([sys.executable, '-m', 'randvib_ros.cli', 'bag', 'record',
+                            '--target', '/ext/randvib', '-o', str(out)], tmp_path / 'rec.log')
+        assert client.spin_until(lambda: 'recording /ext' in recorder.output(), timeout_s=20)
+        client.spin_for(1.0)
+        handle = client.send_goal(**SWEEP)
+        result = client.wait(handle.get_result_async()).result.result
+        client.spin_for(1.0)
+    finally:
+        status = None if recorder is None else recorder.stop(signal.SIGINT)
+        client.close()
+        process.stop(signal.SIGINT)
+    assert status == 0, recorder.output()
+    reader = LogReader(out)
+    assert reader.complete and (out / 'metadata.yaml').is_file()
+    got = {}
+    for message, value in reader.decoded():
+        got.setdefault(message.topic, []).append(value)
+    assert [v.model_hash for v in got['/ext/randvib/model_info']] == [
+        reader.run_metadata()[0]['model_hash']]
+    (sweep,) = got['/ext/randvib/sweep_results']
+    assert_same(sweep, result)
+    (metadata,) = reader.metadata(METADATA_NAME)
+    assert json.loads(metadata[1]['parameters'])['psd'] == 'gevs-qual'
+    assert randvib(['bag', 'verify', str(out)]) == 0
