@@ -346,8 +346,8 @@ def test_full_disk_mid_run_keeps_the_node_serving(tmp_path, context):
 
 
 def test_external_recorder_records_the_node_topics(tmp_path, context):
-    process = Process(node_command('-r', '__ns:=/ext', '-p', 'psd:=gevs-qual'),
-                      tmp_path / 'node.log')
+    process = Process(node_command('-r', '__ns:=/ext', '-p', 'psd:=gevs-qual', '-p',
+                                   'service_introspection:=contents'), tmp_path / 'node.log')
     out = tmp_path / 'external'
     client = Client(context, target='/ext/randvib')
     recorder = None
@@ -357,6 +357,7 @@ def test_external_recorder_records_the_node_topics(tmp_path, context):
                             '--target', '/ext/randvib', '-o', str(out)], tmp_path / 'rec.log')
         assert client.spin_until(lambda: 'recording /ext' in recorder.output(), timeout_s=20)
         client.spin_for(1.0)
+        response = client.call(**CALLS[1])
         handle = client.send_goal(**SWEEP)
         result = client.wait(handle.get_result_async()).result.result
         client.spin_for(1.0)
@@ -376,4 +377,8 @@ def test_external_recorder_records_the_node_topics(tmp_path, context):
     assert_same(sweep, result)
     (metadata,) = reader.metadata(METADATA_NAME)
     assert json.loads(metadata[1]['parameters'])['psd'] == 'gevs-qual'
+    calls = logged_calls(out, 'ext')                        # rcl's own service events
+    assert calls and all(request_fields(c[0]) == request_fields(
+        EvaluateComponent.Request(**CALLS[1])) for c in calls)
+    assert_same(calls[-1][1], response)
     assert randvib(['bag', 'verify', str(out)]) == 0

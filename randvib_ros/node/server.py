@@ -18,7 +18,9 @@ With the `log_path` parameter set, the node records to an MCAP log (rosbag2 layo
 ``~/evaluate_component/_service_event``, every sweep result, the model info, and a metadata
 record of the package version, model and parameters in force; `log_max_size` and
 `log_max_duration` split it into numbered files. Setting `log_path` at run time closes the
-current log and opens the new one ('' stops recording).
+current log and opens the new one ('' stops recording). With `service_introspection` set to
+'contents', rcl also publishes those service events on that topic, for an outside recorder
+(`randvib bag record`, `ros2 bag record --services`).
 
 The evaluate service and the action live in separate callback groups on a multi-threaded
 executor, so evaluations are answered while a sweep runs. Evaluations run one at a time, in
@@ -52,6 +54,7 @@ from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.service_introspection import ServiceIntrospectionState
 
 from randvib_ros import __version__
 from randvib_ros.core.analysis import RandvibWarning, evaluate_component
@@ -155,6 +158,7 @@ class RandvibNode(Node):
             self.get_logger().error, EvaluateComponent,
             service_event_topic(self._evaluate_srv.service_name))
         self._apply_recording(None)
+        self._apply_introspection()
         self._sweep_server = ActionServer(
             self, Sweep, '~/sweep', execute_callback=self.execute_sweep,
             goal_callback=self.on_goal, handle_accepted_callback=self.on_goal_accepted,
@@ -192,6 +196,8 @@ class RandvibNode(Node):
             self.publish_model_info()
             self.get_logger().info(f'model {self._settings.model.source} loaded')
         self._apply_recording(previous)
+        if self._settings.service_introspection != previous.service_introspection:
+            self._apply_introspection()
 
     def publish_model_info(self) -> None:
         """Publish the loaded model on ~/model_info (latched), and record it."""
@@ -239,6 +245,14 @@ class RandvibNode(Node):
         self._recorder.start(config, self._log_topics(), initial=initial,
                              metadata=self._metadata())
         self.get_logger().info(f'recording to {config.path}')
+
+    def _apply_introspection(self) -> None:
+        """Publish (or not) the evaluate service's events, as `service_introspection` says."""
+        state = {'off': ServiceIntrospectionState.OFF,
+                 'metadata': ServiceIntrospectionState.METADATA,
+                 'contents': ServiceIntrospectionState.CONTENTS}[
+                     self._settings.service_introspection]
+        self._evaluate_srv.configure_introspection(self.get_clock(), service_qos(), state)
 
     def _log_topics(self) -> list:
         return [

@@ -26,6 +26,9 @@ MAX_SWEEP_POINTS_LIMIT = 10_000_000
 """Highest value `max_sweep_points` accepts [points]: a grid's own arrays take about 50 bytes a
 point (0.5 GB here); the evaluation itself runs in bounded chunks."""
 
+INTROSPECTION_STATES = ('off', 'metadata', 'contents')
+"""Values of the `service_introspection` parameter."""
+
 MAX_LOG_SIZE = 2**62
 """Largest `log_max_size` accepted [B]."""
 
@@ -95,6 +98,12 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   'split the log into numbered files each spanning at most this time [s]; '
                   '0 = no time limit (rosbag2 --max-bag-duration)',
                   'from 0 to 1e9', (0.0, 1e9)),
+    ParameterSpec('service_introspection', 'off',
+                  'publish every evaluate request and response on '
+                  "~/evaluate_component/_service_event (rcl service introspection, what "
+                  "'randvib bag record' and 'ros2 bag record --services' record): 'off', "
+                  "'metadata' (event times and ids) or 'contents' (with the messages)",
+                  f"one of {', '.join(INTROSPECTION_STATES)}"),
 )
 """The node's parameters, in declaration order."""
 
@@ -129,6 +138,9 @@ class NodeSettings:
         Size after which the log continues in a new numbered file [B]; 0 = none.
     log_max_duration : float
         Time span after which the log continues in a new numbered file [s]; 0 = none.
+    service_introspection : str
+        'off', 'metadata' or 'contents': what the evaluate service publishes on its event
+        topic.
 
     """
 
@@ -142,6 +154,7 @@ class NodeSettings:
     log_path: str = ''
     log_max_size: int = 0
     log_max_duration: float = 0.0
+    service_introspection: str = 'off'
 
     def values(self) -> dict[str, str | float]:
         """The parameter values these settings came from."""
@@ -149,7 +162,8 @@ class NodeSettings:
                 'damping_ratio': self.damping_ratio, 'modes': self.modes,
                 'method': self.method, 'max_sweep_points': self.max_sweep_points,
                 'log_path': self.log_path, 'log_max_size': self.log_max_size,
-                'log_max_duration': self.log_max_duration}
+                'log_max_duration': self.log_max_duration,
+                'service_introspection': self.service_introspection}
 
 
 def settings_from_parameters(values: Mapping[str, object]) -> NodeSettings:
@@ -186,7 +200,11 @@ def settings_from_parameters(values: Mapping[str, object]) -> NodeSettings:
     log_max_duration = merged['log_max_duration']
     require(isinstance(log_max_duration, (int, float)) and 0 <= log_max_duration <= 1e9,
             'log_max_duration', 'be from 0 to 1e9 [s]', log_max_duration)
+    introspection = str(merged['service_introspection']).strip()
+    require(introspection in INTROSPECTION_STATES, 'service_introspection',
+            f'be one of {", ".join(INTROSPECTION_STATES)}', introspection)
     return NodeSettings(model=model, psd=psd, psd_spec=psd_spec, damping_ratio=damping_ratio,
                         modes=modes or 'all', method=method, max_sweep_points=int(limit),
                         log_path=log_path, log_max_size=int(log_max_size),
-                        log_max_duration=float(log_max_duration))
+                        log_max_duration=float(log_max_duration),
+                        service_introspection=introspection)
