@@ -37,6 +37,10 @@ from randvib_ros.recording.writer import LogWriter, RecordingError
 QUEUE_DEPTH = 4096
 """Messages the recorder holds before it drops new ones (it logs the first drop)."""
 
+DEFER_S = 0.0005
+"""The writer thread waits this long after a message arrives before it takes the GIL, so the
+evaluate response goes out first [s]."""
+
 def _split_type(type_name: str) -> tuple[str, str, str]:
     parts = type_name.strip('/').split('/')
     if len(parts) == 2:
@@ -193,6 +197,7 @@ class NodeRecorder:
         self.files: list = []
         self.failed: str | None = None
         self._dropped = 0
+        self._events = None
 
     @property
     def active(self) -> bool:
@@ -275,6 +280,7 @@ class NodeRecorder:
             timeout = None if writer is None else writer.seconds_to_flush()
             try:
                 item = work.get(timeout=timeout)
+                time.sleep(DEFER_S)
             except queue.Empty:
                 item = ('tick',)
             if item[0] == 'stop':
@@ -305,13 +311,20 @@ class NodeRecorder:
 
     def _write_evaluation(self, writer, serialize, request, response, received_ns: int,
                           sent_ns: int, sequence: int) -> None:
-        event = self._srv_type.Event
-        for kind, stamp, fields in ((REQUEST_RECEIVED, received_ns, {'request': [request]}),
-                                    (RESPONSE_SENT, sent_ns, {'response': [response]})):
-            info = self._event_info(event_type=kind, sequence_number=sequence)
-            info.stamp.sec, info.stamp.nanosec = divmod(stamp, 1_000_000_000)
-            writer.write(self.event_topic, serialize(event(info=info, **fields)), stamp,
-                         sequence=sequence)
+        if self._events is None:        # built once: constructing them costs ~30 us a call
+            self._events = {kind: self._srv_type.Event(info=self._event_info(event_type=kind))
+                            for kind in (REQUEST_RECEIVED, RESPONSE_SENT)}
+        for kind, stamp in ((REQUEST_RECEIVED, received_ns), (RESPONSE_SENT, sent_ns)):
+            event = self._events[kind]
+            event.info.sequence_number = sequence
+            event.info.stamp.sec, event.info.stamp.nanosec = divmod(stamp, 1_000_000_000)
+            if kind == REQUEST_RECEIVED:
+                event.request = [request]
+            else:
+                event.response = [response]
+            data = serialize(event)
+            event.request, event.response = [], []
+            writer.write(self.event_topic, data, stamp, sequence=sequence)
 
     def _fail(self, exc: RecordingError) -> None:
         self.failed = str(exc)
