@@ -18,6 +18,7 @@ from service_msgs.msg import ServiceEventInfo
 import yaml
 
 from randvib_ros.core.analysis import evaluate_component
+from randvib_ros.core.errors import InputError
 from randvib_ros.core.sweep import sweep_component
 from randvib_ros.node.convert import (
     goal_to_kwargs,
@@ -341,3 +342,15 @@ def test_replay_keeps_the_original_spacing_divided_by_the_rate(tmp_path, topics,
     stopped = replay(LogReader(path).messages(), lambda m: None, rate=1.0, clock=clock,
                      sleep=sleep, should_stop=lambda: clock.now - start > 1.0)
     assert stopped == 1
+
+
+@pytest.mark.parametrize('name, value, match', [
+    ('log_max_size', -1, r'^log_max_size must be an integer from 0 to \d+ \[B\], got -1$'),
+    ('log_max_duration', -0.5, r'^log_max_duration must be from 0 to 1e9 \[s\], got -0.5$'),
+    ('service_introspection', 'all', r'^service_introspection must be one of off, metadata, '
+                                     r"contents, got 'all'$"),
+])
+def test_recording_parameters_are_validated(name, value, match):
+    with pytest.raises(InputError, match=match):
+        settings_from_parameters({name: value})
+    assert settings_from_parameters({'log_path': ' run.mcap '}).log_path == 'run.mcap'

@@ -148,7 +148,7 @@ def run_info(args) -> int:
                      f'{m.get("model_hash", "?")[:16]}...)')
         lines.append('  parameters: ' + ', '.join(f'{k}={v}' for k, v in
                                                   sorted(m['parameters'].items())))
-    print('\n'.join(lines))
+    print('\n'.join(line.rstrip() for line in lines))
     return 0
 
 
