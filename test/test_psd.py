@@ -88,8 +88,8 @@ def test_csv_file(tmp_path):
 def test_bad_csv_files(tmp_path):
     bad = tmp_path / 'bad.csv'
     bad.write_text('20,0.1\n50,oops\n')
-    with pytest.raises(InputError, match=r"psd file rows must hold two numbers \(Hz, level\), "
-                                         r"got \['50', 'oops'\]"):
+    with pytest.raises(InputError, match=r'psd file rows must hold two numbers \(Hz, level\), '
+                                         r'got a non-numeric row 2 '):
         read_psd_csv(str(bad))
     with pytest.raises(InputError, match='psd file must be readable'):
         read_psd_csv(str(tmp_path / 'missing.csv'))

@@ -33,6 +33,17 @@ DEFAULT_DURATION_S = 120.0
 MAX_MASS_RATIO = 1.0
 """Largest component-to-structure mass ratio accepted [-]."""
 
+MIN_MASS_RATIO = 1e-12
+"""Smallest component-to-structure mass ratio accepted [-]. A lighter component does not load
+the structure (its results equal those at 1e-12 to about 1e-7), and below about 1e-30 double
+precision no longer resolves it: sigma grows without bound instead of levelling off."""
+
+FC_RANGE_FACTOR = 1000.0
+"""Decades allowed between f_c and the structure's modes [-]: f_c must lie from the lowest
+fixed-base frequency / `FC_RANGE_FACTOR` to the highest x `FC_RANGE_FACTOR`. Farther out the
+component is rigid or isolated (sigma has levelled off to its limit), and the coupled
+eigenproblem, whose stiffness mixes (f_c / f_structure)^2, loses double precision."""
+
 
 class RandvibWarning(UserWarning):
     """Suspicious but valid input: the result is computed and the reason reported."""
@@ -239,10 +250,11 @@ def validate_components(model: ModalModel, psd: PsdSpec, *, hard_mounted_frequen
     psd : PsdSpec
         Its band [Hz] decides the out-of-band warning.
     hard_mounted_frequency_hz : float or array
-        f_c [Hz], finite and positive.
+        f_c [Hz], finite, positive and within `FC_RANGE_FACTOR` of the model's frequencies.
     component_mass, mass_ratio : float or array, optional
         m_c [kg] or mu [-]: exactly one of the two given and greater than zero (None or 0
-        means absent, as ROS fields arrive as zero); mu at most `MAX_MASS_RATIO`.
+        means absent, as ROS fields arrive as zero); mu from `MIN_MASS_RATIO` to
+        `MAX_MASS_RATIO`.
 
     Returns
     -------
@@ -266,7 +278,20 @@ def validate_components(model: ModalModel, psd: PsdSpec, *, hard_mounted_frequen
     else:
         ratio = _finite_positive(mass_ratio, 'mass_ratio', '[-]', MAX_MASS_RATIO)
         mass = ratio * total
+    if np.any(ratio < MIN_MASS_RATIO):
+        field, value = (('component_mass', mass) if mass_given else ('mass_ratio', ratio))
+        require(False, field, f'be at least {MIN_MASS_RATIO:g} x the structure mass '
+                f'({MIN_MASS_RATIO * total:.4g} kg): a lighter component does not load it',
+                _first(value, ratio < MIN_MASS_RATIO))
     fc = _finite_positive(hard_mounted_frequency_hz, 'hard_mounted_frequency', '[Hz]')
+    fc_low = float(np.min(model.frequencies_hz)) / FC_RANGE_FACTOR
+    fc_high = float(np.max(model.frequencies_hz)) * FC_RANGE_FACTOR
+    outside_model = (fc < fc_low) | (fc > fc_high)
+    if outside_model.any():
+        require(False, 'hard_mounted_frequency',
+                f'lie within {FC_RANGE_FACTOR:g} x of the structure modes ({fc_low:.4g} to '
+                f'{fc_high:.4g} Hz): the component is rigid or isolated beyond, and double '
+                'precision fails', _first(fc, outside_model))
     notes = []
     f_lo, f_hi = psd.band_hz
     outside = (fc < f_lo) | (fc > f_hi)
@@ -326,6 +351,10 @@ def evaluate_component(model: ModalModel, psd: PsdSpec, *, freq_hz=None,
 
     mean_square = response_moment(component, psd)
     second_moment = response_moment(component, psd, order=2)
+    mount_square, bare_square = response_moment(mount, psd), response_moment(bare, psd)
+    _require_solvable(case, mean_square=mean_square, second_moment=second_moment,
+                      interface_mean_square=mount_square, bare_mean_square=bare_square,
+                      coupled_frequencies_hz=coupled.frequencies_hz)
     crossing_rate = math.sqrt(second_moment / mean_square) if mean_square > 0 else 0.0
     bare_at_fc = float((np.abs(bare([fc])[:, 0]) ** 2).sum() * psd(fc))
     coupled_freq = coupled.frequencies_hz
@@ -335,11 +364,11 @@ def evaluate_component(model: ModalModel, psd: PsdSpec, *, freq_hz=None,
         warnings.warn(note, RandvibWarning, stacklevel=2)
 
     input_psd = psd(grid)
-    return ComponentLoad(
+    load = ComponentLoad(
         case=case,
         sigma=math.sqrt(mean_square),
-        interface_sigma=math.sqrt(response_moment(mount, psd)),
-        bare_sigma=math.sqrt(response_moment(bare, psd)),
+        interface_sigma=math.sqrt(mount_square),
+        bare_sigma=math.sqrt(bare_square),
         miles_sigma=miles_rms(fc, bare_at_fc, case.damping.quality_factor(fc)),
         zero_crossing_rate_hz=crossing_rate,
         peak_factor=expected_peak_factor(crossing_rate, duration_s),
@@ -352,6 +381,10 @@ def evaluate_component(model: ModalModel, psd: PsdSpec, *, freq_hz=None,
         component_psd=_response_psd(component, grid, input_psd),
         warnings=tuple(notes),
     )
+    _require_solvable(case, miles_sigma=load.miles_sigma, peak_factor=load.peak_factor,
+                      bare_psd=load.bare_psd, interface_psd=load.interface_psd,
+                      component_psd=load.component_psd)
+    return load
 
 
 def transfers(case: ComponentCase) -> tuple:
@@ -385,6 +418,27 @@ def response_moment(transfer, psd: PsdSpec, order: int = 0) -> float:
 def _response_psd(transfer: ModalTransfer, grid: np.ndarray, input_psd: np.ndarray) -> np.ndarray:
     """Sum over uncorrelated inputs of |H|^2 S on the grid."""
     return (np.abs(transfer(grid)) ** 2).sum(axis=0) * input_psd
+
+
+def _require_solvable(case: ComponentCase, **results) -> None:
+    """
+    Refuse a case whose results are not finite (or a mean square is negative).
+
+    Inputs that pass every rule can still lie where double precision fails: a hard-mounted
+    frequency many decades away from the structure's modes, or a vanishing mass or damping,
+    make the coupled eigenproblem or the integrals overflow or cancel. The request is then
+    refused, naming its inputs, rather than answered with NaN or infinity.
+    """
+    for name, value in results.items():
+        value = np.atleast_1d(np.asarray(value, dtype=float))
+        bad = ~np.isfinite(value) | ((value < 0) if name.endswith('square') else False)
+        if bad.any():
+            where = {'hard_mounted_frequency': case.hard_mounted_frequency_hz,
+                     'component_mass': case.component_mass,
+                     'damping_ratio': case.damping.ratio.tolist()[:3]}
+            raise InputError(f'hard_mounted_frequency, component_mass and damping_ratio must '
+                             f'give finite results in double precision, got {show(where)} '
+                             f'({name} came out {value[bad][0]:g})')
 
 
 def _absent(value) -> bool:

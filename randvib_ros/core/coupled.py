@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from randvib_ros.core.damping import Damping
-from randvib_ros.core.errors import show
+from randvib_ros.core.errors import InputError, show
 from randvib_ros.core.spectral import ModalTransfer
 
 METHODS = ('modal', 'paper', 'receptance')
@@ -136,7 +136,12 @@ def solve_coupled(structure_freq_hz: np.ndarray, mount_shapes: np.ndarray,
                                                                                           phi)
     stiffness[..., :n, n] = stiffness[..., n, :n] = -root_m * wc2 * phi
     stiffness[..., n, n] = wc2[..., 0]
-    eigenvalues, vectors = np.linalg.eigh(stiffness)
+    try:
+        eigenvalues, vectors = np.linalg.eigh(stiffness)
+    except np.linalg.LinAlgError:
+        raise InputError('hard_mounted_frequency and component_mass must give a coupled '
+                         'eigenproblem that converges in double precision, got f_c '
+                         f'{_span(fc)} Hz, m_c {_span(mass)} kg') from None
     v_q, v_s = vectors[..., :n, :], vectors[..., n, :]
     mount = phi @ v_q                                                   # (..., N+1)
     forcing = np.einsum('...kj,ki->...ij', v_q, participation)          # V_q^T l R
@@ -149,6 +154,12 @@ def solve_coupled(structure_freq_hz: np.ndarray, mount_shapes: np.ndarray,
         delta_shapes=v_s / root_m - mount,
         rigid_motion=rigid,
     )
+
+
+def _span(values: np.ndarray) -> str:
+    """'a' or 'a..b' [g format] for the smallest and largest of `values`."""
+    low, high = float(np.min(values)), float(np.max(values))
+    return f'{low:g}' if low == high else f'{low:g}..{high:g}'
 
 
 def component_transfer(modes: CoupledModes, damping: Damping, method: str,

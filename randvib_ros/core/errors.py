@@ -6,6 +6,11 @@ the ROS node and a log reader can show it as it is.
 """
 
 
+MAX_SHOWN = 200
+"""Longest rendering of a value in a message [characters]; longer ones are cut, with their
+length."""
+
+
 class RandvibError(Exception):
     """Base class of every error the package raises on purpose."""
 
@@ -24,7 +29,10 @@ def show(value: object) -> str:
         value = value.tolist()
     if isinstance(value, dict):
         return '{' + ', '.join(f'{k}={show(v)}' for k, v in value.items()) + '}'
-    return repr(value)
+    text = repr(value)
+    if len(text) > MAX_SHOWN:                  # a request's megabyte string is not echoed back
+        return f'{text[:MAX_SHOWN]}... ({len(text)} characters)'
+    return text
 
 
 def require(condition: bool, field: str, rule: str, value: object) -> None:

@@ -15,6 +15,10 @@ from randvib_ros.core.units import DIRECTIONS
 AUTO_SELECTION_FRACTION = 0.01
 """The paper's rule: keep modes whose effective mass exceeds 1 % of the total mass [-]."""
 
+MAX_MODE_NUMBERS = 1_000_000
+"""Most mode numbers a mode list may expand to [-] (a range like '1-1000000000' is refused
+before it is expanded, so a request cannot make the node allocate gigabytes)."""
+
 
 @dataclass(frozen=True)
 class ModalModel:
@@ -189,7 +193,13 @@ def parse_mode_spec(text: str) -> str | list[int]:
     try:
         for part in spec.split(','):
             first, _, last = part.partition('-')
-            numbers.extend(range(int(first), int(last or first) + 1))
+            span = range(int(first), int(last or first) + 1)
+            if len(numbers) + len(span) > MAX_MODE_NUMBERS:
+                raise InputError(f'modes must list at most {MAX_MODE_NUMBERS} mode numbers, '
+                                 f'got {show(text[:40] + "..." if len(text) > 40 else text)}')
+            numbers.extend(span)
+    except InputError:
+        raise
     except ValueError:
         raise InputError("modes must be 'all', 'auto' or 1-based mode numbers like '1-5,7', "
                          f'got {show(text)}') from None

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from randvib_ros.core.damping import Damping
+from randvib_ros.core.errors import InputError
 from randvib_ros.core.psd import PsdSpec
 
 PANELS_PER_HALF_WIDTH = 1
@@ -41,6 +42,12 @@ PANELS_PER_HALF_WIDTH = 1
 
 POINTS_PER_PANEL = 6
 """Gauss-Legendre points per panel [-]."""
+
+MAX_QUADRATURE_NODES = 1 << 17
+"""Most quadrature nodes one receptance evaluation may use [-]: 131072, 16 MiB per array of
+complex transfer values for one input and about 1 s of work per point. The node count grows as
+1 / zeta_min, so this sets the lightest damping the method accepts (about 3e-4 over the
+paper's 1-500 Hz PSD); the modal methods have no such floor."""
 
 
 @dataclass(frozen=True)
@@ -76,6 +83,16 @@ def quadrature_grid(psd: PsdSpec, zeta_min: float) -> tuple[np.ndarray, np.ndarr
     """
     nodes, weights = np.polynomial.legendre.leggauss(POINTS_PER_PANEL)
     width = zeta_min / PANELS_PER_HALF_WIDTH
+    log_band = np.diff(np.log(psd.freq_hz))
+    count = POINTS_PER_PANEL * float(np.sum(np.ceil(log_band / width)))
+    if not count <= MAX_QUADRATURE_NODES:
+        lowest = POINTS_PER_PANEL * PANELS_PER_HALF_WIDTH * float(np.sum(log_band)) / (
+            MAX_QUADRATURE_NODES - POINTS_PER_PANEL * len(log_band))
+        step = 10.0 ** (np.floor(np.log10(lowest)) - 1)           # two digits, rounded up
+        lowest = float(np.ceil(lowest / step) * step)
+        raise InputError(f'damping_ratio must be at least {lowest:.2g} for the receptance method '
+                         f'over this PSD band (its quadrature would take {count:.3g} nodes, more '
+                         f'than {MAX_QUADRATURE_NODES}), got {zeta_min:g}')
     log_edges = [np.linspace(a, b, max(1, int(np.ceil((b - a) / width))) + 1)[:-1]
                  for a, b in zip(np.log(psd.freq_hz[:-1]), np.log(psd.freq_hz[1:]))]
     edges = np.exp(np.r_[np.concatenate(log_edges), np.log(psd.freq_hz[-1])])

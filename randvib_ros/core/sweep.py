@@ -272,9 +272,33 @@ def sweep_component(model: ModalModel, psd: PsdSpec, *, fc_hz: Sequence[float],
     envelope, envelope_fc = refine_maxima(sigma_function(where, psd), masses, fc[order],
                                           sigma[:, order])
     miles = np.broadcast_to(miles_sigmas(where, psd, fc), sigma.shape).copy()
+    _require_finite(fc, ratios, sigma=sigma, miles_sigma=miles, envelope_sigma=envelope[:, None],
+                    envelope_fc_hz=envelope_fc[:, None])
     return SweepGrid(fc_hz=fc, mu=ratios, component_mass=masses, sigma=sigma,
                      miles_sigma=miles, envelope_sigma=envelope, envelope_fc_hz=envelope_fc,
                      modes_used=where.selection.numbers, method=where.method)
+
+
+def _require_finite(fc: np.ndarray, mu: np.ndarray, **results: np.ndarray) -> None:
+    """
+    Refuse a sweep with a non-finite result (n_mu, n_fc or 1), naming its first such point.
+
+    Inputs that pass every rule can still lie where double precision fails (f_c many decades
+    from the structure's modes, a vanishing mass): see `analysis._require_solvable`.
+    """
+    for name, values in results.items():
+        bad = ~np.isfinite(values)
+        if bad.any():
+            i, k = np.argwhere(bad)[0]
+            point = fc[k] if values.shape[1] == len(fc) else fc
+            raise InputError(f'fc_hz and mu must give finite results in double precision, got '
+                             f'{name} {values[i, k]:g} at fc_hz {_show_points(point)} Hz, '
+                             f'mu {mu[i]:g}')
+
+
+def _show_points(values) -> str:
+    values = np.atleast_1d(values)
+    return f'{values[0]:g}' if len(values) == 1 else f'{values.min():g}..{values.max():g}'
 
 
 def _warn(notes: list[str]) -> None:

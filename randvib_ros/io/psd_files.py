@@ -46,7 +46,10 @@ def read_psd_csv(path: str, unit: str = 'g2') -> PsdSpec:
         except (ValueError, IndexError):
             if number == 1:
                 continue  # header
-            raise InputError(f'psd file rows must hold two numbers (Hz, level), got {show(row)} '
+            # The row itself is not echoed: `psd` can be set remotely, and the reason goes back
+            # to the caller, so echoing would disclose a line of any file the node can read.
+            raise InputError('psd file rows must hold two numbers (Hz, level), got a '
+                             f'non-numeric row {number} (comments and blank lines not counted) '
                              f'in {path}') from None
         freq.append(f)
         level.append(s)
