@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The main job: the randvib node on the built-in truss, a real service call and a sweep
 # through ROS 2 (loopback only), the sweep plot and the node's MCAP log written under
-# output/run-<time>/, then the node stopped. Run through `make run`, which sets up .venv.
+# output/run-<time>/, the node stopped, the log summarised and verified against the code.
+# Run through `make run`, which sets up .venv.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bin=.venv/bin
@@ -35,6 +36,7 @@ stop_node
 trap - EXIT
 echo "== wrote:"
 ls -l "$out"
-if [ -f "$out/randvib.mcap" ]; then
-    "$bin/randvib" bag info "$out/randvib.mcap"
-fi
+echo "== the MCAP log: $out/randvib.mcap"
+"$bin/randvib" bag info "$out/randvib.mcap"
+echo "== the log recomputed with today's code"
+"$bin/randvib" bag verify "$out/randvib.mcap"
