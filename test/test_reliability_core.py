@@ -153,3 +153,13 @@ def test_a_huge_value_is_not_echoed_whole(truss, paper_psd):
     message = str(refused.value)
     assert message.startswith("direction must be one of 'x', 'y', 'z', got 'qqq")
     assert message.endswith('... (1000002 characters)') and len(message) < 300
+
+
+@pytest.mark.parametrize('modes', ['99999999999999999999', '1-5,99999999999999999999'])
+def test_mode_numbers_beyond_int64_are_refused(truss, paper_psd, modes):
+    """They raised OverflowError (numpy int conversion): the node's sweep aborted silently."""
+    with pytest.raises(InputError, match=r'modes must be 1-based mode numbers from 1 to 24'):
+        evaluate(truss, paper_psd, hard_mounted_frequency_hz=144.4, mass_ratio=0.01,
+                 modes=modes)
+    with pytest.raises(InputError, match=r'modes must be 1-based mode numbers from 1 to 24'):
+        sweep_component(truss, paper_psd, fc_hz=[144.4], mu=[0.01], modes=modes, **PLACE)

@@ -240,12 +240,12 @@ def select_modes(model: ModalModel, spec: str | Sequence[int], component_axis: i
         keep = (np.any(relevant > AUTO_SELECTION_FRACTION * model.total_mass, axis=1)
                 & (model.frequencies_hz <= band_limit_hz))
     else:
-        numbers = np.asarray(list(spec), dtype=int)
-        if len(numbers) == 0 or np.any((numbers < 1) | (numbers > model.mode_count)):
+        listed = list(spec)                        # Python ints: 10**20 must not overflow
+        if not listed or not all(1 <= n <= model.mode_count for n in listed):
             raise InputError(f'modes must be 1-based mode numbers from 1 to {model.mode_count}, '
                              f'got {show(list(spec))}')
         keep = np.zeros(model.mode_count, dtype=bool)
-        keep[numbers - 1] = True
+        keep[np.asarray(listed, dtype=int) - 1] = True
     if not keep.any():
         raise InputError(f'modes must select at least one mode, got {show(spec)}')
     return ModeSelection(indices=np.flatnonzero(keep),
