@@ -1,0 +1,141 @@
+"""Faults at start-up: a missing, unreadable or corrupt model or PSD file stops the node.
+
+Each case starts a real node process (all at once, so the suite waits for the slowest only)
+and expects exit status 2 with one line on stderr, ``randvib_node: error: <field> ...``, and
+no traceback. "Unreadable" is made in ways that fail for root too (the tests run as root,
+which chmod 000 does not stop): a directory, a FIFO (which would block a plain open() for
+ever), a path under a regular file (ENOTDIR) and a symbolic-link loop (ELOOP).
+
+The clean close on SIGINT/SIGTERM while a sweep runs is tested in test_node_process.py; here a
+node that records to an MCAP log is stopped by SIGTERM under load (clients calling and a sweep
+running): it exits 0 and its log, closed with its summary, holds every request it answered.
+"""
+
+import os
+from pathlib import Path
+import signal
+import subprocess
+import threading
+import time
+
+from randvib_interfaces.srv import EvaluateComponent
+from ros_support import ROOT, Client, Process, child_env, node_command, ros_context
+
+from randvib_ros.io.modal_file import write_modal_file
+from randvib_ros.io.models import DEFAULT_MODEL, load_model
+from randvib_ros.recording.reader import LogReader
+
+EXIT_BAD_PARAMETERS = 2
+
+
+def make_cases(root: Path) -> dict:
+    """name -> (parameter, value, expected start of the reason after 'randvib_node: error: ')."""
+    (root / 'dir.npz').mkdir()
+    os.mkfifo(root / 'fifo.npz')
+    (root / 'plain').write_text('a regular file\n')
+    os.symlink(root / 'loop_b.npz', root / 'loop_a.npz')
+    os.symlink(root / 'loop_a.npz', root / 'loop_b.npz')
+    (root / 'garbage.npz').write_bytes(b'not a zip archive at all')
+    whole = root / 'whole.npz'
+    write_modal_file(load_model(DEFAULT_MODEL), whole)
+    data = whole.read_bytes()
+    (root / 'truncated.npz').write_bytes(data[:len(data) // 2])
+    (root / 'random.op2').write_bytes(bytes(range(256)) * 4)
+    (root / 'manifest').mkdir()
+    (root / 'manifest' / 'model.json').write_text('{"format": "randvib-fe", "units"')
+    (root / 'bad_psd.csv').write_text('frequency,level\n20,0.1\n50,oops\n')
+    (root / 'psd_dir.csv').mkdir()
+    return {
+        'missing': ('model', root / 'missing.npz', 'model file must exist'),
+        'directory': ('model', root / 'dir.npz', 'modal file must exist'),
+        'fifo': ('model', root / 'fifo.npz', 'modal file must exist'),
+        'not a directory': ('model', root / 'plain' / 'model.npz', 'model file must exist'),
+        'link loop': ('model', root / 'loop_a.npz', 'model file must exist'),
+        'garbage': ('model', root / 'garbage.npz', 'modal file must be a complete .npz'),
+        'truncated': ('model', root / 'truncated.npz', 'modal file must be a complete .npz'),
+        'corrupt op2': ('model', root / 'random.op2', 'OP2 file must'),
+        'corrupt manifest': ('model', root / 'manifest', 'FE model manifest'),
+        'psd corrupt': ('psd', root / 'bad_psd.csv', 'psd file rows must hold two numbers'),
+        'psd directory': ('psd', root / 'psd_dir.csv', 'psd file must be readable'),
+    }
+
+
+def test_bad_model_or_psd_file_at_start_up_exits_2_with_one_line(tmp_path):
+    cases = make_cases(tmp_path)
+    running = {}
+    for name, (parameter, value, _) in cases.items():
+        command = node_command('-r', f'__ns:=/fault_{len(running)}', '-p',
+                               f'{parameter}:={value}')
+        running[name] = subprocess.Popen(command, stdout=subprocess.PIPE,
+                                         stderr=subprocess.PIPE, stdin=subprocess.DEVNULL,
+                                         env=child_env(), cwd=ROOT, text=True)
+    outcomes = {}
+    try:
+        for name, popen in running.items():
+            out, err = popen.communicate(timeout=60)
+            outcomes[name] = (popen.returncode, out, err)
+    finally:
+        for popen in running.values():
+            if popen.poll() is None:
+                popen.kill()
+                popen.wait()
+    for name, (status, out, err) in outcomes.items():
+        parameter, value, reason = cases[name]
+        lines = err.strip().splitlines()
+        assert status == EXIT_BAD_PARAMETERS, (name, status, err[-2000:])
+        assert 'Traceback' not in err + out, (name, err[-2000:])
+        assert len(lines) == 1, (name, lines)
+        assert lines[0].startswith(f'randvib_node: error: {reason}'), (name, lines[0])
+
+
+def test_sigterm_under_load_while_recording_loses_no_answered_request(tmp_path):
+    log = tmp_path / 'run.mcap'
+    process = Process(node_command('-r', '__ns:=/faultload', '-p', f'log_path:={log}'),
+                      tmp_path / 'node.log')
+    answered = []
+    stop = threading.Event()
+    with ros_context() as context:
+        clients = [Client(context, target='/faultload/randvib', name=f'load_{k}')
+                   for k in range(3)]
+        try:
+            for client in clients:
+                client.wait_ready()
+            feedback = []
+            clients[0].send_goal(feedback, node_id=8, direction='x',
+                                 fc_hz=[float(f) for f in range(20, 2020)],
+                                 mu=[0.001 * (k + 1) for k in range(500)])
+            assert clients[0].spin_until(lambda: feedback)
+
+            def caller(client, offset):
+                for k in range(200):
+                    if stop.is_set():
+                        return
+                    fc = 30.0 + offset + 2 * k
+                    future = client.evaluate.call_async(EvaluateComponent.Request(
+                        node_id=8, direction='x', hard_mounted_frequency=fc, mass_ratio=0.01))
+                    client.executor.spin_until_future_complete(future, timeout_sec=5.0)
+                    if future.done() and future.result().success:
+                        answered.append(fc)
+
+            threads = [threading.Thread(target=caller, args=(c, k), daemon=True)
+                       for k, c in enumerate(clients[1:])]
+            for thread in threads:
+                thread.start()
+            time.sleep(1.5)
+            status = process.stop(signal.SIGTERM)
+            stop.set()
+            for thread in threads:
+                thread.join(timeout=10)
+        finally:
+            stop.set()
+            for client in clients:
+                client.close()
+    assert status == 0, process.output()[-3000:]
+    assert 'Traceback' not in process.output()
+    assert answered, 'no request was answered before the stop'
+    reader = LogReader(log)
+    assert reader.complete                          # closed with its summary and index
+    topic = '/faultload/randvib/evaluate_component/_service_event'
+    logged = {event.request[0].hard_mounted_frequency
+              for _, event in reader.decoded([topic]) if len(event.request)}
+    assert set(answered) <= logged, sorted(set(answered) - logged)[:5]
