@@ -1,0 +1,51 @@
+"""Load: concurrent client processes call a node process on loopback for a bounded run.
+
+The CI version of `bench/bench_soak.py` (which it runs): 1000 evaluate calls from 6 client
+processes, back to back. Zero failed calls (no timeouts, no refusals, finite sigma), the node
+still alive and exiting 0 on SIGINT, and its memory bounded. The figures (p50/p99 latency,
+throughput, node RSS at start and end) are reported as a `LoadReport` warning, shown in the
+warnings summary of a plain ``pytest -q`` run, and as test properties.
+"""
+
+import json
+import os
+import subprocess
+import sys
+import warnings
+
+from ros_support import ROOT, child_env
+
+CALLS = 1000
+CLIENTS = 6
+
+
+class LoadReport(UserWarning):
+    """Figures of the load test (shown in pytest's warnings summary)."""
+
+
+def test_concurrent_clients_no_failed_call(tmp_path, record_property):
+    out = tmp_path / 'load.json'
+    env = {**child_env(), 'ROS_DOMAIN_ID': str(151 + os.getpid() % 80)}
+    run = subprocess.run([sys.executable, str(ROOT / 'bench/bench_soak.py'), '--calls',
+                          str(CALLS), '--clients', str(CLIENTS), '--sample', '0.25',
+                          '--timeout', '20', '--json', str(out), '--log',
+                          str(tmp_path / 'node.log')],
+                         capture_output=True, text=True, env=env, cwd=ROOT, timeout=300)
+    assert run.returncode == 0, run.stdout + run.stderr[-3000:]
+    figures = json.loads(out.read_text())
+    assert figures['calls'] == CALLS and figures['failed_calls'] == 0, figures['first_failures']
+    assert figures['node_exit_status'] == 0
+    rss = figures['rss_kb']
+    assert rss['end'] < rss['start'] + 100_000, rss         # no runaway growth in 1000 calls
+    latency = figures['latency_ms']
+    for name in ('calls_per_s', 'wall_s'):
+        record_property(name, figures[name])
+    record_property('latency_p99_ms', latency['p99'])
+    record_property('rss_start_kb', rss['start'])
+    record_property('rss_end_kb', rss['end'])
+    warnings.warn(LoadReport(
+        f"load: {figures['calls']} calls from {CLIENTS} client processes, "
+        f"{figures['failed_calls']} failed, {figures['calls_per_s']:.0f} calls/s; latency "
+        f"p50 {latency['p50']:.1f} ms, p99 {latency['p99']:.1f} ms, max {latency['max']:.0f} "
+        f"ms; node RSS start {rss['start'] / 1024:.1f} MiB, end {rss['end'] / 1024:.1f} MiB"),
+        stacklevel=1)
