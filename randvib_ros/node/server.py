@@ -93,6 +93,15 @@ SHUTDOWN_POLL_S = 0.2
 
 EXIT_BAD_PARAMETERS = 2
 
+EXIT_MIDDLEWARE = 1
+"""Exit status when rcl/the RMW refuses to start (context or node creation), e.g. security
+enabled with these Fast DDS wheels, which lack the DDS-Security plugins."""
+
+
+def _one_line(exc: Exception) -> str:
+    """An rcl error's text on one line (rcl joins its parts with newlines)."""
+    return ' '.join(str(exc).split())
+
 
 def latched_qos() -> QoSProfile:
     """Transient-local, reliable, depth 1: a late subscriber gets the last message."""
@@ -394,9 +403,18 @@ def _wake_on_shutdown(context, executor, done: threading.Event) -> None:
 
 
 def main(args=None) -> int:
-    """Entry point `randvib_node`: run the node until SIGINT or SIGTERM; 2 on bad parameters."""
+    """
+    Entry point `randvib_node`: run the node until SIGINT or SIGTERM.
+
+    Exit status 2 on bad parameters, 1 when rcl or the middleware refuses to start (one line
+    on stderr either way).
+    """
     warnings.simplefilter('ignore', RandvibWarning)  # returned in each response instead
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except _rclpy.RCLError as exc:                  # e.g. ROS_SECURITY_* without a keystore
+        print(f'randvib_node: error: {_one_line(exc)}', file=sys.stderr)
+        return EXIT_MIDDLEWARE
     node = None
     executor = None
     watch_done = threading.Event()
@@ -413,6 +431,9 @@ def main(args=None) -> int:
     except RandvibError as exc:
         print(f'randvib_node: error: {exc}', file=sys.stderr)
         status = EXIT_BAD_PARAMETERS
+    except _rclpy.RCLError as exc:                  # the middleware refused, e.g. security
+        print(f'randvib_node: error: {_one_line(exc)}', file=sys.stderr)
+        status = EXIT_MIDDLEWARE
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
