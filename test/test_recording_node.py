@@ -59,8 +59,13 @@ def set_parameter(client, target, name, value):
         client.node.destroy_client(setter)
 
 
-def logged_calls(path, ns):
-    """(request, response, request time, response time) per evaluate call in a log."""
+def logged_calls(path, ns, unanswered_allowed=0):
+    """
+    (request, response, request time, response time) per evaluate call in a log.
+
+    Every logged request must have its logged response, but for `unanswered_allowed` last
+    ones (a log cut by a full disk may hold a request whose response no longer fitted).
+    """
     reader = LogReader(path)
     requests, out = {}, []
     for message, event in reader.decoded([event_topic(ns)]):
@@ -69,7 +74,8 @@ def logged_calls(path, ns):
         elif event.info.event_type == RESPONSE_SENT:
             request, stamp = requests.pop(event.info.sequence_number)
             out.append((request, event.response[0], stamp, message.log_time_ns))
-    assert not requests
+    assert len(requests) <= unanswered_allowed, requests
+    assert all(n > max((c[2] for c in out), default=0) for _, n in requests.values())
     return out
 
 
@@ -339,7 +345,8 @@ def test_full_disk_mid_run_keeps_the_node_serving(tmp_path, context):
     assert text.count('recording stopped, the node keeps serving') == 1
     assert 'File too large' in text
     assert log.stat().st_size <= 48_000
-    calls = logged_calls(log, 'full') if LogReader(log).summary()[0].message_count else []
+    calls = (logged_calls(log, 'full', unanswered_allowed=1)
+             if LogReader(log).summary()[0].message_count else [])
     reader = LogReader(log)
     assert not reader.complete and reader.summary()[0].message_count >= 1
     assert all(c[1].success for c in calls)
