@@ -279,7 +279,7 @@ def test_sigkill_loses_at_most_the_last_chunk(tmp_path, context):
         end = time.monotonic() + 2.5 * FLUSH_PERIOD_S
         k = 0
         while time.monotonic() < end:
-            fc = 50.0 + k
+            fc = 50.0 + k if k else 600.0            # the first outside the band: a warning
             assert client.call(**dict(CALLS[0], hard_mounted_frequency=fc)).success
             answered.append((time.monotonic(), fc))
             k += 1

@@ -211,9 +211,20 @@ def _plain(value):
     return np.asarray(value, dtype=float)
 
 
+def _is_text(value) -> bool:
+    return isinstance(value, str) or (isinstance(value, (list, tuple))
+                                       and any(isinstance(v, str) for v in value))
+
+
 def _note(drifts: dict[str, FieldDrift], name: str, logged, recomputed, where: str) -> None:
     drift = drifts.setdefault(name, FieldDrift(name))
-    value = relative_difference(_plain(logged), _plain(recomputed))
+    if _is_text(logged) or _is_text(recomputed):
+        # Text (a message, warnings) either matches or has drifted.
+        same = (list(logged) == list(recomputed) if not isinstance(logged, str)
+                else logged == recomputed)
+        value = 0.0 if same else math.inf
+    else:
+        value = relative_difference(_plain(logged), _plain(recomputed))
     drift.compared += 1
     if not drift.where or value > drift.largest:
         drift.largest, drift.where = value, where

@@ -431,9 +431,12 @@ def main(args=None) -> int:
     except RandvibError as exc:
         print(f'randvib_node: error: {exc}', file=sys.stderr)
         status = EXIT_BAD_PARAMETERS
-    except _rclpy.RCLError as exc:                  # the middleware refused, e.g. security
-        print(f'randvib_node: error: {_one_line(exc)}', file=sys.stderr)
-        status = EXIT_MIDDLEWARE
+    except _rclpy.RCLError as exc:
+        # A signal can shut the context down while the executor rebuilds its wait set: that
+        # is the clean stop asked for. Otherwise the middleware refused, e.g. security.
+        if node is None or node.context.ok():
+            print(f'randvib_node: error: {_one_line(exc)}', file=sys.stderr)
+            status = EXIT_MIDDLEWARE
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
