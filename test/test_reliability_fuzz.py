@@ -225,6 +225,7 @@ def context():
         yield context
 
 
+@pytest.mark.filterwarnings('ignore::randvib_ros.core.analysis.RandvibWarning')
 def test_fuzz_in_process_node(context, truss, paper_psd, record_property):
     node = RandvibNode(context=context, namespace='/fuzz', parameter_overrides=[
         Parameter('max_sweep_points', value=MAX_SWEEP_POINTS)])
@@ -243,7 +244,7 @@ def test_fuzz_in_process_node(context, truss, paper_psd, record_property):
     client = Client(context, target='/fuzz/randvib', name='fuzz_client')
     try:
         client.wait_ready()
-        counts = fuzz(client, int(800 * SCALE), int(80 * SCALE),
+        counts = fuzz(client, int(2000 * SCALE), int(200 * SCALE),
                       alive=lambda: thread.is_alive() and not crashed)
         check_still_serving(client, truss, paper_psd)
         assert thread.is_alive() and not crashed, crashed
@@ -264,7 +265,7 @@ def test_fuzz_node_process(context, tmp_path, truss, paper_psd, record_property)
     client = Client(context, target='/fuzzx/randvib', name='fuzz_process_client')
     try:
         client.wait_ready()
-        counts = fuzz(client, int(200 * SCALE), int(20 * SCALE),
+        counts = fuzz(client, int(500 * SCALE), int(50 * SCALE),
                       alive=lambda: process.popen.poll() is None)
         check_still_serving(client, truss, paper_psd)
     finally:
