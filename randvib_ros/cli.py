@@ -278,15 +278,13 @@ def run_evaluate(args) -> int:
         args.test_spec) else None
     if spec is not None:
         data['test_spec'] = spec_to_dict(spec)
-    if args.plot:
-        from randvib_ros.io import plots
-
+    def draw(plots):
         if spec is None:
             plots.plot_psds(load, args.plot)
         else:
             plots.plot_test_spec(load, spec, args.plot)
-    if args.json:
-        print(json.dumps(data))
+
+    if _emit(args, data, draw):
         return 0
     print(f'component at node {data["node_id"]} {data["direction"]}, '
           f'm_c = {data["component_mass_kg"]:.4g} kg (mu = {data["mass_ratio"]:.4g}), '
@@ -319,13 +317,8 @@ def run_sweep(args) -> int:
     grid = sweep_component(model, psd, fc_hz=fc, progress=ProgressBar('sweep'),
                            **_many_masses(args), **_request(args))
     data = sweep_to_dict(grid)
-    if args.plot:
-        from randvib_ros.io import plots
-
-        plots.plot_sweep(grid, f'node {args.node} {args.direction} ({grid.method} method)',
-                         args.plot)
-    if args.json:
-        print(json.dumps(data))
+    title = f'node {args.node} {args.direction} ({grid.method} method)'
+    if _emit(args, data, lambda plots: plots.plot_sweep(grid, title, args.plot)):
         return 0
     print(f'node {args.node} {args.direction}, {len(fc)} f_c x {len(grid.mu)} mu, '
           f'modes {_ranges(grid.modes_used)}')
@@ -346,13 +339,8 @@ def run_envelope(args) -> int:
     if args.csv:
         with open(args.csv, 'w') as handle:
             handle.write(mass_acceleration_csv(curve))
-    if args.plot:
-        from randvib_ros.io import plots
-
-        plots.plot_mass_acceleration(curve, f'mass-acceleration curve, node {args.node} '
-                                     f'{args.direction}', args.plot)
-    if args.json:
-        print(json.dumps(data))
+    title = f'mass-acceleration curve, node {args.node} {args.direction}'
+    if _emit(args, data, lambda plots: plots.plot_mass_acceleration(curve, title, args.plot)):
         return 0
     print(f'node {args.node} {args.direction}: largest sigma over f_c against mass '
           f'(Miles: {data["miles_sigma_g"]:.2f} g whatever the mass)')
@@ -376,12 +364,7 @@ def run_rank(args) -> int:
     rows = rank_mountings(model, psd, excitation=args.excitation or None,
                           fc_bounds_hz=_fc_bounds(args, psd), **masses, **_options(args))
     data = rank_to_dict(rows)
-    if args.plot:
-        from randvib_ros.io import plots
-
-        plots.plot_rank(rows, args.plot)
-    if args.json:
-        print(json.dumps(data))
+    if _emit(args, data, lambda plots: plots.plot_rank(rows, args.plot)):
         return 0
     print('rank  node  direction  excitation  envelope [g]  at f_c [Hz]')
     for k, row in enumerate(data['positions'], start=1):
@@ -398,12 +381,7 @@ def run_tune(args) -> int:
     tuning = tune_connection(model, psd, fc_bounds_hz=_fc_bounds(args, psd) or psd.band_hz,
                              allowable=allowable, **_single_mass(args), **_request(args))
     data = tuning_to_dict(tuning)
-    if args.plot:
-        from randvib_ros.io import plots
-
-        plots.plot_tuning(tuning, args.plot)
-    if args.json:
-        print(json.dumps(data))
+    if _emit(args, data, lambda plots: plots.plot_tuning(tuning, args.plot)):
         return 0
     print(f'node {args.node} {args.direction}, m_c = {tuning.component_mass:.4g} kg')
     avoid = ', '.join(f'{lo:.1f}-{hi:.1f} Hz' for lo, hi in tuning.avoid_hz) or 'none'
@@ -451,6 +429,17 @@ def run_validate(args) -> int:
 
 def _percent(value: float, reference: float) -> str:
     return f'{100 * (value / reference - 1):+5.2f} %'
+
+
+def _emit(args, data: dict, draw=None) -> bool:
+    """Draw the plot asked with --plot (`draw(plots)`); print the JSON asked with --json."""
+    if draw is not None and getattr(args, 'plot', None):
+        from randvib_ros.io import plots
+
+        draw(plots)
+    if args.json:
+        print(json.dumps(data))
+    return args.json
 
 
 def _one(text: str, field: str) -> float:
