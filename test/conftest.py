@@ -1,9 +1,16 @@
 """Shared fixtures: the built-in truss, its FE matrices and the paper's PSD."""
 
+import os
+
 import pytest
 
 from randvib_ros.core.psd import preset_psd
+from randvib_ros.io import models
 from randvib_ros.io.models import DEFAULT_MODEL, load_fe_model, load_model
+
+SHARED_OP2 = os.path.join(os.path.dirname(__file__), '..', '..', 'shared', 'models',
+                          'nx_rod_tipmass_sol103', 'pn_mwe_s-solution_1.op2')
+"""The real NX Nastran SOL 103 run of ../shared/models (see its README)."""
 
 
 @pytest.fixture(scope='session')
@@ -19,3 +26,12 @@ def truss():
 @pytest.fixture(scope='session')
 def paper_psd():
     return preset_psd('paper')
+
+
+@pytest.fixture
+def private_model_cache(tmp_path, monkeypatch):
+    """A model cache of the test's own, and no modal model kept from another test."""
+    monkeypatch.setenv(models.CACHE_ENV, str(tmp_path / 'cache'))
+    load_model.cache_clear()
+    yield
+    load_model.cache_clear()

@@ -3,6 +3,7 @@
 import json
 import os
 
+from conftest import SHARED_OP2
 import numpy as np
 import pytest
 import scipy.io
@@ -10,19 +11,10 @@ import scipy.sparse as sp
 
 from randvib_ros.cli import main
 from randvib_ros.core.errors import InputError, ModelError
-from randvib_ros.io import fe_files, modal_file, models
+from randvib_ros.io import fe_files, modal_file
 from randvib_ros.io.models import DEFAULT_MODEL, load_fe_model, load_model
 
-SHARED_OP2 = os.path.join(os.path.dirname(__file__), '..', '..', 'shared', 'models',
-                          'nx_rod_tipmass_sol103', 'pn_mwe_s-solution_1.op2')
-
-
-@pytest.fixture(autouse=True)
-def private_cache(tmp_path, monkeypatch):
-    monkeypatch.setenv(models.CACHE_ENV, str(tmp_path / 'cache'))
-    load_model.cache_clear()
-    yield
-    load_model.cache_clear()
+pytestmark = pytest.mark.usefixtures('private_model_cache')
 
 
 def _fe_folder(tmp_path, fmt='mtx'):

@@ -1,25 +1,16 @@
 """`randvib model export|info` and `randvib modes|evaluate --model FILE`."""
 
 import json
-import os
 
+from conftest import SHARED_OP2
 import numpy as np
 import pytest
 
 from randvib_ros.cli import main
-from randvib_ros.io import fe_files, models
-from randvib_ros.io.models import DEFAULT_MODEL, load_fe_model, load_model
+from randvib_ros.io import fe_files
+from randvib_ros.io.models import DEFAULT_MODEL, load_fe_model
 
-SHARED_OP2 = os.path.join(os.path.dirname(__file__), '..', '..', 'shared', 'models',
-                          'nx_rod_tipmass_sol103', 'pn_mwe_s-solution_1.op2')
-
-
-@pytest.fixture(autouse=True)
-def private_cache(tmp_path, monkeypatch):
-    monkeypatch.setenv(models.CACHE_ENV, str(tmp_path / 'cache'))
-    load_model.cache_clear()
-    yield
-    load_model.cache_clear()
+pytestmark = pytest.mark.usefixtures('private_model_cache')
 
 
 def _json(capsys, argv):

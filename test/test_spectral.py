@@ -19,6 +19,24 @@ def sdof_transmissibility(fn, zeta):
                          np.array([zeta]))
 
 
+def draw_transfer(data, n_modes, zeta, freq_range, magnitude):
+    """A random modal transfer: n_modes in freq_range [Hz], coefficients up to magnitude."""
+    values = st.floats(-magnitude, magnitude, allow_nan=False)
+    freq = np.sort(np.array(data.draw(st.lists(st.floats(*freq_range), min_size=n_modes,
+                                               max_size=n_modes))))
+    coeffs = np.array(data.draw(st.lists(values, min_size=3 * n_modes, max_size=3 * n_modes)))
+    numerators = coeffs.reshape(n_modes, 3) * np.array([freq**2, freq, np.ones(n_modes)]).T
+    return ModalTransfer(np.array(complex(data.draw(values))), numerators + 0j, freq,
+                         np.full(n_modes, zeta))
+
+
+def resonance_edges(transfer, f_lo, f_hi):
+    """Quadrature panel edges [Hz] at each resonance and its half-power points."""
+    freq, zeta = transfer.freq_hz, transfer.zeta
+    edges = np.unique(np.r_[f_lo, f_hi, freq * (1 - zeta), freq, freq * (1 + zeta)])
+    return edges[(edges >= f_lo) & (edges <= f_hi)]
+
+
 def test_white_noise_sdof_closed_form():
     # int_0^inf |T|^2 df = pi f_n (1 + 4 zeta^2) / (4 zeta); the tail above 1e7 f_n is
     # 4 zeta^2 f_n^2 / f_hi, below 1e-9 relative here.
@@ -42,16 +60,9 @@ def test_pole_residue_form_equals_modal_form():
 @settings(max_examples=60, deadline=None)
 @given(n_modes=st.integers(1, 6), zeta=st.floats(0.005, 0.3), data=st.data())
 def test_closed_form_matches_adaptive_quadrature(n_modes, zeta, data):
-    values = st.floats(-10, 10, allow_nan=False)
-    freq = np.sort(np.array(data.draw(st.lists(st.floats(2.0, 900.0), min_size=n_modes,
-                                               max_size=n_modes))))
-    coeffs = np.array(data.draw(st.lists(values, min_size=3 * n_modes, max_size=3 * n_modes)))
-    numerators = coeffs.reshape(n_modes, 3) * np.array([freq**2, freq, np.ones(n_modes)]).T
-    transfer = ModalTransfer(np.array(complex(data.draw(values))), numerators + 0j, freq,
-                             np.full(n_modes, zeta))
+    transfer = draw_transfer(data, n_modes, zeta, (2.0, 900.0), 10.0)
     f_lo, f_hi = 1.0, 1000.0
-    edges = np.unique(np.r_[f_lo, f_hi, freq * (1 - zeta), freq, freq * (1 + zeta)])
-    edges = edges[(edges >= f_lo) & (edges <= f_hi)]
+    edges = resonance_edges(transfer, f_lo, f_hi)
     numeric = integrate_adaptive(lambda f: np.abs(transfer(f)) ** 2, edges, rtol=1e-12)
     assert integral_abs2(transfer, f_lo, f_hi) == pytest.approx(numeric, rel=1e-8, abs=1e-9)
 
@@ -92,14 +103,7 @@ def test_batched_transfers_integrate_element_wise():
 def test_second_moment_closed_form_matches_quadrature(n_modes, zeta, data):
     from randvib_ros.core.spectral import integral_f2_abs2
 
-    values = st.floats(-5, 5, allow_nan=False)
-    freq = np.sort(np.array(data.draw(st.lists(st.floats(5.0, 400.0), min_size=n_modes,
-                                               max_size=n_modes))))
-    coeffs = np.array(data.draw(st.lists(values, min_size=3 * n_modes, max_size=3 * n_modes)))
-    numerators = coeffs.reshape(n_modes, 3) * np.array([freq**2, freq, np.ones(n_modes)]).T
-    transfer = ModalTransfer(np.array(complex(data.draw(values))), numerators + 0j, freq,
-                             np.full(n_modes, zeta))
-    edges = np.unique(np.r_[1.0, 500.0, freq * (1 - zeta), freq, freq * (1 + zeta)])
-    edges = edges[(edges >= 1.0) & (edges <= 500.0)]
+    transfer = draw_transfer(data, n_modes, zeta, (5.0, 400.0), 5.0)
+    edges = resonance_edges(transfer, 1.0, 500.0)
     numeric = integrate_adaptive(lambda f: f**2 * np.abs(transfer(f)) ** 2, edges, rtol=1e-12)
     assert integral_f2_abs2(transfer, 1.0, 500.0) == pytest.approx(numeric, rel=1e-8, abs=1e-6)

@@ -167,7 +167,7 @@ def extract_fe_model(path: str, source: str, options: dict) -> tuple[ModalModel,
     except ModelError as exc:
         raise ModelError(f'{exc} in {fe_files.manifest_path(path)}') from None
     header, units, files = fe_files.read_manifest(path)
-    hashes = {os.path.basename(f): _sha256(f)
+    hashes = {os.path.basename(f): op2.file_sha256(f)
               for f in [fe_files.manifest_path(path), *files.values()]}
     provenance = {
         'format': 'FE matrices',
@@ -274,14 +274,6 @@ def _jsonable(options: dict) -> dict:
 
 def _array(values):
     return np.array([np.nan if v is None else v for v in values], dtype=float)
-
-
-def _sha256(path) -> str:
-    digest = hashlib.sha256()
-    with open(path, 'rb') as stream:
-        for block in iter(lambda: stream.read(1 << 20), b''):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def _builtin_name(source: str) -> str:

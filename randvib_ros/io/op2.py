@@ -628,7 +628,7 @@ def op2_modal_model(path, *, units: str | None = None, mass_unit: str | None = N
         'subcase': int(modes.subcase),
         'mode_numbers': [int(m) for m in modes.mode_numbers[order]],
         'source_units': {**system.to_dict(), 'from': origin},
-        'input_sha256': {name: _sha256(path)},
+        'input_sha256': {name: file_sha256(path)},
     }
     return ModalModel(
         frequencies_hz=modes.frequencies_hz[order],
@@ -656,7 +656,8 @@ def _gset_rigid(modes: Op2Modes) -> np.ndarray:
     return np.concatenate(parts, axis=0)
 
 
-def _sha256(path) -> str:
+def file_sha256(path) -> str:
+    """SHA-256 (hex) of a file's bytes, read in 1 MiB blocks."""
     digest = hashlib.sha256()
     with open(path, 'rb') as stream:
         for block in iter(lambda: stream.read(1 << 20), b''):
