@@ -2,7 +2,10 @@
 
 Importing this module fixes the environment for every rclpy context the tests create and
 every node process they start: loopback discovery only and a domain id derived from the
-test run's pid, so that concurrent runs on one machine do not see each other.
+test run's pid, so that concurrent runs on one machine do not see each other. It also removes
+the Fast DDS shared-memory files of processes that died without closing them (earlier runs,
+or a node a test killed): a new participant that reopens such a port can crash in Fast DDS.
+Node processes get PYTHONFAULTHANDLER, so that a crash prints the Python stacks.
 """
 
 from __future__ import annotations
@@ -36,6 +39,17 @@ os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
 
 ROOT = Path(__file__).resolve().parents[1]
 TIMEOUT_S = 15.0
+
+
+def clean_shared_memory() -> None:
+    """`fastdds shm clean`: delete shared-memory ports and segments whose owner is dead."""
+    tool = Path(sys.prefix) / 'tools' / 'fastdds' / 'fastdds.py'
+    done = subprocess.run([sys.executable, str(tool), 'shm', 'clean'], capture_output=True,
+                          text=True, timeout=60)
+    assert done.returncode == 0, done.stdout + done.stderr
+
+
+clean_shared_memory()
 
 
 @contextlib.contextmanager
@@ -139,7 +153,8 @@ def node_command(*ros_args: str) -> list[str]:
 def child_env() -> dict:
     """This process's environment with the source tree first on PYTHONPATH."""
     path = os.environ.get('PYTHONPATH', '')
-    return {**os.environ, 'PYTHONPATH': os.pathsep.join(p for p in (str(ROOT), path) if p)}
+    return {**os.environ, 'PYTHONPATH': os.pathsep.join(p for p in (str(ROOT), path) if p),
+            'PYTHONFAULTHANDLER': '1'}
 
 
 class Process:

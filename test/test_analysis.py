@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from randvib_ros.core.analysis import (
+    PlacementCache,
     RandvibWarning,
     default_output_grid,
     evaluate_component,
@@ -16,6 +17,7 @@ from randvib_ros.core.errors import InputError
 from randvib_ros.core.estimates import expected_peak_factor, miles_rms
 from randvib_ros.core.spectral import integrate_adaptive
 from randvib_ros.core.units import accel_to_g
+from randvib_ros.io.psd_files import resolve_psd
 
 CASE_A = dict(node_id=8, direction='x', hard_mounted_frequency_hz=144.4, mass_ratio=0.001)
 
@@ -173,3 +175,38 @@ def test_case_a_coupled_frequencies_split_around_mode_3(truss, paper_psd):
     assert len(load.coupled_frequencies_hz) == 25
     pair = load.coupled_frequencies_hz[2:4]
     assert pair[0] < 144.4 < pair[1] and pair[1] - pair[0] < 10
+
+
+PLACEMENTS = [dict(node_id=8, direction='x'), dict(node_id=8, direction='y'),
+              dict(node_id=11, direction='y', excitation='x'),
+              dict(node_id=8, direction='x', damping=0.02),
+              dict(node_id=8, direction='x', modes=[3, 4]),
+              dict(node_id=8, direction='x', method='paper'),
+              dict(node_id=8, direction='x', method='receptance')]
+
+
+def test_placement_cache_answers_as_a_fresh_evaluation(truss, paper_psd):
+    cache = PlacementCache(truss, paper_psd, capacity=3)
+    fields = ['sigma', 'interface_sigma', 'bare_sigma', 'miles_sigma', 'zero_crossing_rate_hz',
+              'bare_psd', 'interface_psd', 'component_psd', 'input_psd', 'freq_hz']
+    for round_ in range(2):                       # the second round hits and evicts entries
+        for k, where in enumerate(PLACEMENTS):
+            component = dict(hard_mounted_frequency_hz=60.0 + 40 * k + round_,
+                             mass_ratio=0.002 * (k + 1))
+            cached = evaluate_component(truss, paper_psd, placements=cache, **where,
+                                        **component)
+            fresh = evaluate_component(truss, paper_psd, **where, **component)
+            for name in fields:
+                np.testing.assert_array_equal(getattr(cached, name), getattr(fresh, name),
+                                              err_msg=f'{name} at {where}')
+            assert len(cache._entries) <= 3
+
+
+def test_placement_cache_arrays_are_read_only_and_tied_to_their_model(truss, paper_psd):
+    cache = PlacementCache(truss, paper_psd)
+    load = evaluate_component(truss, paper_psd, placements=cache, **CASE_A)
+    with pytest.raises(ValueError):
+        load.bare_psd[0] = 0.0
+    other_psd = resolve_psd('gevs-qual')
+    with pytest.raises(InputError, match='placements must belong to the model and PSD'):
+        evaluate_component(truss, other_psd, placements=cache, **CASE_A)

@@ -18,7 +18,16 @@ from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
-from ros_support import ROOT, TIMEOUT_S, Client, Process, child_env, node_command, ros_context
+from ros_support import (
+    ROOT,
+    TIMEOUT_S,
+    Client,
+    Process,
+    child_env,
+    clean_shared_memory,
+    node_command,
+    ros_context,
+)
 from test_recording_files import assert_same
 
 from randvib_ros import __version__
@@ -289,6 +298,7 @@ def test_sigkill_loses_at_most_the_last_chunk(tmp_path, context):
     finally:
         client.close()
         process.stop()
+        clean_shared_memory()                   # its ports, left open, for later nodes
     reader = LogReader(log)
     assert not reader.complete                                 # no summary after SIGKILL
     logged = {c[0].hard_mounted_frequency for c in logged_calls(log, 'crash')}

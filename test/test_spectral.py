@@ -107,3 +107,29 @@ def test_second_moment_closed_form_matches_quadrature(n_modes, zeta, data):
     edges = resonance_edges(transfer, 1.0, 500.0)
     numeric = integrate_adaptive(lambda f: f**2 * np.abs(transfer(f)) ** 2, edges, rtol=1e-12)
     assert integral_f2_abs2(transfer, 1.0, 500.0) == pytest.approx(numeric, rel=1e-8, abs=1e-6)
+
+
+def test_batch_sharing_its_modes_equals_the_term_by_term_sum():
+    rng = np.random.default_rng(7)
+    n_modes = 6
+    fj, zeta = np.sort(rng.uniform(10, 400, n_modes)), rng.uniform(0.01, 0.2, n_modes)
+    shape = (2, n_modes)
+    parts = [ModalTransfer(rng.normal(size=2) + 1j * rng.normal(size=2),
+                           rng.normal(size=shape + (3,)) + 1j * rng.normal(size=shape + (3,)),
+                           np.broadcast_to(fj, shape), np.broadcast_to(zeta, shape))
+             for _ in range(2)]
+    pair = ModalTransfer.concatenate(parts)
+    assert pair.shared_modes() is not None
+    def by_terms(part, f):
+        a, b, c = (part.numerators[..., m, None] for m in range(3))
+        return part.constant[:, None] + ((a + b * f + c * f**2) / (
+            fj[:, None]**2 - f**2 + 2j * zeta[:, None] * fj[:, None] * f)).sum(axis=-2)
+
+    edges = np.unique(np.r_[1.0, 800.0, (fj * (1 + np.outer([-2, 0, 2], zeta))).ravel()])
+    for k, part in enumerate(parts):
+        np.testing.assert_allclose(pair(np.linspace(1, 800, 97))[k],
+                                   by_terms(part, np.linspace(1, 800, 97)), rtol=1e-12)
+        for row in range(2):
+            numeric = integrate_adaptive(lambda f, h=part, r=row: np.abs(by_terms(h, f)[r])**2,
+                                         edges[(edges >= 1) & (edges <= 800)], rtol=1e-12)
+            assert integral_abs2(pair, 1.0, 800.0)[k, row] == pytest.approx(numeric, rel=1e-9)

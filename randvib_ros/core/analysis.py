@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
 import math
+import threading
 import warnings
 
 import numpy as np
@@ -237,6 +239,91 @@ def resolve_placement(model: ModalModel, psd: PsdSpec, *, node_id: int, directio
         participation=model.participation[keep] @ inputs.T, rigid_motion=inputs[:, axis])
 
 
+PLACEMENT_FIELDS = ('node_id', 'direction', 'excitation', 'damping', 'modes', 'method')
+"""Request fields that `resolve_placement` takes (the rest describe the component)."""
+
+
+@dataclass(frozen=True)
+class BareResponse:
+    """
+    The mounting DOF of the bare structure (no component) under the PSD.
+
+    Attributes
+    ----------
+    transfer : ModalTransfer
+        Absolute acceleration per unit base acceleration, batch (n_inputs,) [-].
+    mean_square : float
+        Its mean square over the PSD, summed over the inputs [(m/s^2)^2].
+    psd : (n,) float
+        Its PSD on the PSD's default output grid [(m/s^2)^2/Hz] (read-only).
+
+    """
+
+    transfer: ModalTransfer
+    mean_square: float
+    psd: np.ndarray
+
+
+class PlacementCache:
+    """
+    Placements of one model under one PSD, each resolved once with its bare response.
+
+    A server answers many requests at the same few nodes and directions: the placement's
+    validation and mode selection and the bare structure's response are the same for all of
+    them. Entries are kept least-recently-used first, at most `capacity`; safe to share
+    between threads (entries are immutable, the arrays read-only).
+    """
+
+    def __init__(self, model: ModalModel, psd: PsdSpec, capacity: int = 256):
+        self.model, self.psd, self.capacity = model, psd, capacity
+        self.freq_hz = _read_only(default_output_grid(psd))
+        """The default output grid [Hz]."""
+        self.input_psd = _read_only(psd(self.freq_hz))
+        """The base PSD on it [(m/s^2)^2/Hz]."""
+        self._entries: OrderedDict = OrderedDict()
+        self._lock = threading.Lock()
+
+    def resolve(self, **placement) -> tuple[Placement, BareResponse]:
+        """`resolve_placement` for these fields, and the bare response there."""
+        key = _placement_key(placement)
+        with self._lock:
+            entry = self._entries.get(key) if key is not None else None
+            if entry is not None:
+                self._entries.move_to_end(key)
+                return entry
+        where = resolve_placement(self.model, self.psd, **placement)
+        bare = bare_transfer(*where.structure, where.damping)
+        entry = (where, BareResponse(bare, response_moment(bare, self.psd),
+                                     _read_only(_response_psd(bare, self.freq_hz,
+                                                              self.input_psd))))
+        if key is not None:
+            with self._lock:
+                self._entries[key] = entry
+                while len(self._entries) > self.capacity:
+                    self._entries.popitem(last=False)
+        return entry
+
+
+def _placement_key(placement: dict):
+    """A hashable form of placement fields (sequences as tuples); None if there is none."""
+    def frozen(value):
+        if isinstance(value, (list, tuple, np.ndarray)):
+            return tuple(frozen(v) for v in value)
+        return value
+
+    key = tuple(sorted((name, frozen(value)) for name, value in placement.items()))
+    try:
+        hash(key)
+    except TypeError:
+        return None
+    return key
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    array.flags.writeable = False
+    return array
+
+
 def validate_components(model: ModalModel, psd: PsdSpec, *, hard_mounted_frequency_hz,
                         component_mass=None, mass_ratio=None
                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]:
@@ -310,7 +397,15 @@ def resolve_case(model: ModalModel, psd: PsdSpec, *, hard_mounted_frequency_hz: 
     `placement` holds node_id, direction, excitation, damping, modes and method (see
     `resolve_placement`); the component is checked by `validate_components`.
     """
-    where = resolve_placement(model, psd, **placement)
+    return component_case(model, psd, resolve_placement(model, psd, **placement),
+                          hard_mounted_frequency_hz=hard_mounted_frequency_hz,
+                          component_mass=component_mass, mass_ratio=mass_ratio)
+
+
+def component_case(model: ModalModel, psd: PsdSpec, where: Placement, *,
+                   hard_mounted_frequency_hz: float, component_mass: float | None = None,
+                   mass_ratio: float | None = None) -> tuple[ComponentCase, list[str]]:
+    """One component [kg or -, Hz] at a resolved placement: the case and its warnings."""
     mass, ratio, fc, notes = validate_components(
         model, psd, hard_mounted_frequency_hz=hard_mounted_frequency_hz,
         component_mass=component_mass, mass_ratio=mass_ratio)
@@ -320,7 +415,8 @@ def resolve_case(model: ModalModel, psd: PsdSpec, *, hard_mounted_frequency_hz: 
 
 
 def evaluate_component(model: ModalModel, psd: PsdSpec, *, freq_hz=None,
-                       duration_s: float = DEFAULT_DURATION_S, **request) -> ComponentLoad:
+                       duration_s: float = DEFAULT_DURATION_S,
+                       placements: PlacementCache | None = None, **request) -> ComponentLoad:
     """
     Acceleration of a component on the structure under a base random vibration.
 
@@ -335,6 +431,9 @@ def evaluate_component(model: ModalModel, psd: PsdSpec, *, freq_hz=None,
         depend on it (they are integrated exactly).
     duration_s : float
         Duration for the expected peak [s].
+    placements : PlacementCache, optional
+        Placements of this model and PSD already resolved (a server answering many requests
+        keeps one); without it the placement is resolved for this call only.
     **request
         node_id, direction, hard_mounted_frequency_hz, component_mass or mass_ratio,
         excitation, damping, modes, method: see `resolve_case`.
@@ -344,31 +443,49 @@ def evaluate_component(model: ModalModel, psd: PsdSpec, *, freq_hz=None,
     ComponentLoad
 
     """
-    case, notes = resolve_case(model, psd, **request)
-    grid = default_output_grid(psd) if freq_hz is None else _check_grid(freq_hz)
-    component, mount, bare, coupled = transfers(case)
+    if placements is None:
+        placements = PlacementCache(model, psd, capacity=1)
+    require(placements.model is model and placements.psd is psd, 'placements',
+            'belong to the model and PSD evaluated', 'a cache of another model or PSD')
+    where, bare = placements.resolve(**{k: request.pop(k) for k in PLACEMENT_FIELDS
+                                        if k in request})
+    case, notes = component_case(model, psd, where, **request)
     fc = case.hard_mounted_frequency_hz
-
-    mean_square = response_moment(component, psd)
+    component, mount, coupled = coupled_transfers(case)
+    pair = None
+    if isinstance(component, ModalTransfer):
+        # Component and mount share the coupled modes: one batch, one set of poles.
+        pair = ModalTransfer.concatenate([component, mount])
+        mean_square, mount_square = spectral_moment(pair, psd).sum(axis=-1).tolist()
+    else:
+        mean_square, mount_square = (response_moment(t, psd) for t in (component, mount))
     second_moment = response_moment(component, psd, order=2)
-    mount_square, bare_square = response_moment(mount, psd), response_moment(bare, psd)
     _require_solvable(case, mean_square=mean_square, second_moment=second_moment,
-                      interface_mean_square=mount_square, bare_mean_square=bare_square,
+                      interface_mean_square=mount_square, bare_mean_square=bare.mean_square,
                       coupled_frequencies_hz=coupled.frequencies_hz)
     crossing_rate = math.sqrt(second_moment / mean_square) if mean_square > 0 else 0.0
-    bare_at_fc = float((np.abs(bare([fc])[:, 0]) ** 2).sum() * psd(fc))
+    bare_at_fc = float((np.abs(bare.transfer([fc])[:, 0]) ** 2).sum() * psd(fc))
     coupled_freq = coupled.frequencies_hz
-    if freq_hz is not None:
+    if freq_hz is None:
+        grid, input_psd, bare_psd = placements.freq_hz, placements.input_psd, bare.psd
+    else:
+        grid = _check_grid(freq_hz)
         notes.extend(_grid_resolution_notes(grid, coupled_freq, case.damping, psd))
+        input_psd = psd(grid)
+        bare_psd = _response_psd(bare.transfer, grid, input_psd)
     for note in notes:
         warnings.warn(note, RandvibWarning, stacklevel=2)
 
-    input_psd = psd(grid)
+    if pair is None:
+        component_psd, interface_psd = (_response_psd(t, grid, input_psd)
+                                        for t in (component, mount))
+    else:
+        component_psd, interface_psd = _response_psd(pair, grid, input_psd)
     load = ComponentLoad(
         case=case,
         sigma=math.sqrt(mean_square),
         interface_sigma=math.sqrt(mount_square),
-        bare_sigma=math.sqrt(bare_square),
+        bare_sigma=math.sqrt(bare.mean_square),
         miles_sigma=miles_rms(fc, bare_at_fc, case.damping.quality_factor(fc)),
         zero_crossing_rate_hz=crossing_rate,
         peak_factor=expected_peak_factor(crossing_rate, duration_s),
@@ -376,9 +493,9 @@ def evaluate_component(model: ModalModel, psd: PsdSpec, *, freq_hz=None,
         coupled_frequencies_hz=coupled_freq,
         freq_hz=grid,
         input_psd=input_psd,
-        bare_psd=_response_psd(bare, grid, input_psd),
-        interface_psd=_response_psd(mount, grid, input_psd),
-        component_psd=_response_psd(component, grid, input_psd),
+        bare_psd=bare_psd,
+        interface_psd=interface_psd,
+        component_psd=component_psd,
         warnings=tuple(notes),
     )
     _require_solvable(case, miles_sigma=load.miles_sigma, peak_factor=load.peak_factor,
@@ -395,17 +512,22 @@ def transfers(case: ComponentCase) -> tuple:
     component and mount ones are `ModalTransfer` for 'modal' and 'paper' and
     `ReceptanceTransfer` for 'receptance' (see `response_moment`).
     """
+    component, mount, coupled = coupled_transfers(case)
+    return component, mount, bare_transfer(*case.placement.structure, case.damping), coupled
+
+
+def coupled_transfers(case: ComponentCase) -> tuple:
+    """The component's and its mount's transfers (see `transfers`) and the coupled modes."""
     where = case.placement
     fc = case.hard_mounted_frequency_hz
     coupled = solve_coupled(*where.structure, case.component_mass, fc)
-    bare = bare_transfer(*where.structure, where.damping)
     if where.method == 'receptance':
         component, mount = (ReceptanceTransfer(where.structure, where.damping,
                                                case.component_mass, fc, part)
                             for part in ('component', 'mount'))
     else:
         component, mount = component_transfer(coupled, where.damping, where.method, fc)
-    return component, mount, bare, coupled
+    return component, mount, coupled
 
 
 def response_moment(transfer, psd: PsdSpec, order: int = 0) -> float:
@@ -415,9 +537,9 @@ def response_moment(transfer, psd: PsdSpec, order: int = 0) -> float:
     return float(spectral_moment(transfer, psd, order).sum())
 
 
-def _response_psd(transfer: ModalTransfer, grid: np.ndarray, input_psd: np.ndarray) -> np.ndarray:
-    """Sum over uncorrelated inputs of |H|^2 S on the grid."""
-    return (np.abs(transfer(grid)) ** 2).sum(axis=0) * input_psd
+def _response_psd(transfer, grid: np.ndarray, input_psd: np.ndarray) -> np.ndarray:
+    """Sum over the uncorrelated inputs (the last batch axis) of |H|^2 S on the grid."""
+    return (np.abs(transfer(grid)) ** 2).sum(axis=-2) * input_psd
 
 
 def _require_solvable(case: ComponentCase, **results) -> None:

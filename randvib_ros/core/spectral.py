@@ -52,19 +52,35 @@ class ModalTransfer:
     def __call__(self, freq_hz) -> np.ndarray:
         """Evaluate H at `freq_hz` (n,) [Hz]: shape (..., n) complex."""
         f = np.asarray(freq_hz, dtype=float)
-        fj = self.freq_hz.reshape(-1, self.freq_hz.shape[-1])
-        zeta = self.zeta.reshape(fj.shape)
-        if np.all(fj == fj[0]) and np.all(zeta == zeta[0]):
-            # One set of modes for the whole batch: 1 / D_j(f) once, then matrix products.
-            inverse = 1.0 / (fj[0, :, None] ** 2 - f**2 + 2j * zeta[0, :, None] * fj[0, :, None]
-                             * f)
-            a, b, c = (self.numerators[..., k] for k in range(3))
-            return (self.constant[..., None] + a @ inverse + b @ (inverse * f)
-                    + c @ (inverse * f**2))
+        shared = self.shared_modes()
+        if shared is not None:
+            # One set of modes for the whole batch: 1 / D_j(f) once, one matrix product for
+            # the three numerator powers, the powers of f applied after the sum over modes.
+            fj, zeta = shared
+            inverse = 1.0 / ((fj**2)[:, None] - f**2 + (2j * zeta * fj)[:, None] * f)
+            terms = np.moveaxis(self.numerators, -1, 0) @ inverse            # (3, ..., n)
+            return self.constant[..., None] + terms[0] + (terms[1] + terms[2] * f) * f
         fj = self.freq_hz[..., None]
         denominator = fj**2 - f**2 + 2j * self.zeta[..., None] * fj * f
         a, b, c = (self.numerators[..., k, None] for k in range(3))
         return self.constant[..., None] + ((a + b * f + c * f**2) / denominator).sum(axis=-2)
+
+    def shared_modes(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(f_j [Hz], zeta_j) as (J,) arrays when every batch element has the same modes."""
+        fj = self.freq_hz.reshape(-1, self.freq_hz.shape[-1])
+        zeta = np.broadcast_to(self.zeta, self.freq_hz.shape).reshape(fj.shape)
+        if np.all(fj == fj[0]) and np.all(zeta == zeta[0]):
+            return fj[0], zeta[0]
+        return None
+
+    @staticmethod
+    def concatenate(transfers) -> ModalTransfer:
+        """Transfers of one batch shape, stacked along a new first axis."""
+        batch = np.broadcast_shapes(*(t.numerators.shape[:-1] for t in transfers))
+        return ModalTransfer(np.stack([t.constant for t in transfers]),
+                             np.stack([t.numerators for t in transfers]),
+                             np.stack([np.broadcast_to(t.freq_hz, batch) for t in transfers]),
+                             np.stack([np.broadcast_to(t.zeta, batch) for t in transfers]))
 
     def reshape(self, *shape) -> ModalTransfer:
         """The same transfers with batch shape `shape`."""
@@ -94,10 +110,11 @@ class ModalTransfer:
         Partial fractions H(f) = h + sum_k r_k / (f - p_k): (h, poles, residues).
 
         Each mode contributes the poles p = f_j (+-sqrt(1 - zeta^2) + i zeta), all in the upper
-        half plane, so that no pole of H or of conj(H) lies on the real axis.
+        half plane, so that no pole of H or of conj(H) lies on the real axis. When the whole
+        batch shares its modes the poles come once, shape (2J,), for every row's residues.
         """
         a, b, c = (self.numerators[..., k] for k in range(3))
-        fj, z = self.freq_hz, self.zeta
+        fj, z = self.shared_modes() or (self.freq_hz, self.zeta)
         root = np.sqrt(1 - z**2)
         p1 = fj * (root + 1j * z)
         p2 = fj * (-root + 1j * z)
@@ -153,8 +170,8 @@ def integral_f2_abs2(transfer: ModalTransfer, f_lo: float, f_hi: float) -> np.nd
 def _partial_fraction_abs2(h, poles, residues, f_lo, f_hi) -> np.ndarray:
     """Integral of |h + sum_k r_k / (f - p_k)|^2 over [f_lo, f_hi] (see `integral_abs2`)."""
     logs = np.log((f_hi - poles) / (f_lo - poles))
-    s_at_conj = (residues[..., None, :]
-                 / (poles.conj()[..., :, None] - poles[..., None, :])).sum(axis=-1)
+    cauchy = 1.0 / (poles.conj()[..., :, None] - poles[..., None, :])   # once if poles shared
+    s_at_conj = (cauchy @ residues[..., :, None])[..., 0]
     return (np.abs(h) ** 2 * (f_hi - f_lo)
             + 2 * (h.conj() * (residues * logs).sum(axis=-1)).real
             + 2 * (residues * logs * s_at_conj.conj()).sum(axis=-1).real)

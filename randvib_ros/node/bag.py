@@ -307,7 +307,8 @@ def verify_log(reader: LogReader, sweeps: bool = True) -> VerifyReport:
             settings = settings_at.at(stamp)
             try:
                 recomputed = response_from_load(evaluate_component(
-                    settings.model, settings.psd, **request_to_kwargs(request, settings)))
+                    settings.model, settings.psd, placements=settings.placements,
+                    **request_to_kwargs(request, settings)))
             except RandvibError as exc:
                 recomputed = response_from_error(str(exc))
             logged = decoded.response[0]

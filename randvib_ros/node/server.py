@@ -282,6 +282,7 @@ class RandvibNode(Node):
         settings = self._settings
         try:
             load = evaluate_component(settings.model, settings.psd,
+                                      placements=settings.placements,
                                       **request_to_kwargs(request, settings))
         except RandvibError as exc:
             response = response_from_error(str(exc))

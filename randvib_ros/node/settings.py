@@ -10,7 +10,9 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import cached_property
 
+from randvib_ros.core.analysis import PlacementCache
 from randvib_ros.core.coupled import METHODS
 from randvib_ros.core.damping import DEFAULT_DAMPING_RATIO, as_damping
 from randvib_ros.core.errors import require
@@ -155,6 +157,11 @@ class NodeSettings:
     log_max_size: int = 0
     log_max_duration: float = 0.0
     service_introspection: str = 'off'
+
+    @cached_property
+    def placements(self) -> PlacementCache:
+        """Placements resolved on this model and PSD, shared by the requests they serve."""
+        return PlacementCache(self.model, self.psd)
 
     def values(self) -> dict[str, str | float]:
         """The parameter values these settings came from."""
