@@ -225,19 +225,20 @@ def core_rate(requests: int) -> dict:
     """The same evaluations in this process, with the response built: p50 [ms] and rate."""
     import warnings
 
-    from randvib_ros.core.analysis import evaluate_component
+    from randvib_ros.core.analysis import PlacementCache, evaluate_component
     from randvib_ros.io.models import load_model
     from randvib_ros.io.psd_files import resolve_psd
     from randvib_ros.node.convert import response_from_load
 
     model, psd = load_model(), resolve_psd('paper')
+    placements = PlacementCache(model, psd)            # as the node keeps one
     times = []
     with warnings.catch_warnings():
         warnings.simplefilter('ignore')
         for fc in fc_values(requests):
             start = time.perf_counter()
-            response_from_load(evaluate_component(model, psd, hard_mounted_frequency_hz=fc,
-                                                  node_id=8, direction='x', mass_ratio=0.001))
+            response_from_load(evaluate_component(model, psd, placements=placements,
+                                                  hard_mounted_frequency_hz=fc, **REQUEST))
             times.append(time.perf_counter() - start)
     return {'core_p50_ms': 1e3 * percentile(times, 50),
             'core_rate_per_s': len(times) / sum(times)}

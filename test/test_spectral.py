@@ -113,13 +113,12 @@ def test_batch_sharing_its_modes_equals_the_term_by_term_sum():
     rng = np.random.default_rng(7)
     n_modes = 6
     fj, zeta = np.sort(rng.uniform(10, 400, n_modes)), rng.uniform(0.01, 0.2, n_modes)
-    shape = (2, n_modes)
-    parts = [ModalTransfer(rng.normal(size=2) + 1j * rng.normal(size=2),
-                           rng.normal(size=shape + (3,)) + 1j * rng.normal(size=shape + (3,)),
-                           np.broadcast_to(fj, shape), np.broadcast_to(zeta, shape))
-             for _ in range(2)]
-    pair = ModalTransfer.concatenate(parts)
-    assert pair.shared_modes() is not None
+    shape = (2, 2, n_modes)
+    pair = ModalTransfer(rng.normal(size=shape[:2]) + 1j * rng.normal(size=shape[:2]),
+                         rng.normal(size=shape + (3,)) + 1j * rng.normal(size=shape + (3,)),
+                         np.broadcast_to(fj, shape), np.broadcast_to(zeta, shape))
+    parts = list(pair)
+    assert len(parts) == 2 and pair.shared_modes() is not None
     def by_terms(part, f):
         a, b, c = (part.numerators[..., m, None] for m in range(3))
         return part.constant[:, None] + ((a + b * f + c * f**2) / (

@@ -24,7 +24,7 @@ from randvib_ros.core.excitation import parse_axis, parse_excitation
 from randvib_ros.core.modal import ModalModel, ModeSelection, select_modes
 from randvib_ros.core.psd import PsdSpec
 from randvib_ros.core.receptance import ReceptanceTransfer
-from randvib_ros.core.spectral import ModalTransfer, spectral_moment
+from randvib_ros.core.spectral import ModalTransfer, spectral_moment, spectral_moments
 
 POINTS_PER_OCTAVE = 48
 """Density of the default output frequency grid [1/octave]."""
@@ -451,15 +451,14 @@ def evaluate_component(model: ModalModel, psd: PsdSpec, *, freq_hz=None,
                                         if k in request})
     case, notes = component_case(model, psd, where, **request)
     fc = case.hard_mounted_frequency_hz
-    component, mount, coupled = coupled_transfers(case)
-    pair = None
-    if isinstance(component, ModalTransfer):
-        # Component and mount share the coupled modes: one batch, one set of poles.
-        pair = ModalTransfer.concatenate([component, mount])
-        mean_square, mount_square = spectral_moment(pair, psd).sum(axis=-1).tolist()
+    pair, coupled = coupled_transfers(case)
+    batched = isinstance(pair, ModalTransfer)         # component and mount as one batch
+    if batched:
+        moments = spectral_moments(pair, psd, (0, 2)).sum(axis=-1)
+        (mean_square, mount_square), second_moment = moments[0].tolist(), float(moments[1, 0])
     else:
-        mean_square, mount_square = (response_moment(t, psd) for t in (component, mount))
-    second_moment = response_moment(component, psd, order=2)
+        mean_square, mount_square = (response_moment(t, psd) for t in pair)
+        second_moment = response_moment(pair[0], psd, order=2)
     _require_solvable(case, mean_square=mean_square, second_moment=second_moment,
                       interface_mean_square=mount_square, bare_mean_square=bare.mean_square,
                       coupled_frequencies_hz=coupled.frequencies_hz)
@@ -476,11 +475,10 @@ def evaluate_component(model: ModalModel, psd: PsdSpec, *, freq_hz=None,
     for note in notes:
         warnings.warn(note, RandvibWarning, stacklevel=2)
 
-    if pair is None:
-        component_psd, interface_psd = (_response_psd(t, grid, input_psd)
-                                        for t in (component, mount))
-    else:
+    if batched:
         component_psd, interface_psd = _response_psd(pair, grid, input_psd)
+    else:
+        component_psd, interface_psd = (_response_psd(t, grid, input_psd) for t in pair)
     load = ComponentLoad(
         case=case,
         sigma=math.sqrt(mean_square),
@@ -512,22 +510,24 @@ def transfers(case: ComponentCase) -> tuple:
     component and mount ones are `ModalTransfer` for 'modal' and 'paper' and
     `ReceptanceTransfer` for 'receptance' (see `response_moment`).
     """
-    component, mount, coupled = coupled_transfers(case)
+    (component, mount), coupled = coupled_transfers(case)
     return component, mount, bare_transfer(*case.placement.structure, case.damping), coupled
 
 
 def coupled_transfers(case: ComponentCase) -> tuple:
-    """The component's and its mount's transfers (see `transfers`) and the coupled modes."""
+    """
+    The component's and its mount's transfers, and the coupled modes.
+
+    The transfers come as one `ModalTransfer` of batch (2, n_inputs) for 'modal' and
+    'paper' (see `component_transfer`), as a pair of `ReceptanceTransfer` for 'receptance'.
+    """
     where = case.placement
     fc = case.hard_mounted_frequency_hz
     coupled = solve_coupled(*where.structure, case.component_mass, fc)
     if where.method == 'receptance':
-        component, mount = (ReceptanceTransfer(where.structure, where.damping,
-                                               case.component_mass, fc, part)
-                            for part in ('component', 'mount'))
-    else:
-        component, mount = component_transfer(coupled, where.damping, where.method, fc)
-    return component, mount, coupled
+        return tuple(ReceptanceTransfer(where.structure, where.damping, case.component_mass,
+                                        fc, part) for part in ('component', 'mount')), coupled
+    return component_transfer(coupled, where.damping, where.method, fc), coupled
 
 
 def response_moment(transfer, psd: PsdSpec, order: int = 0) -> float:

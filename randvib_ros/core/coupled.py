@@ -163,7 +163,7 @@ def _span(values: np.ndarray) -> str:
 
 
 def component_transfer(modes: CoupledModes, damping: Damping, method: str,
-                       component_freq_hz) -> tuple[ModalTransfer, ModalTransfer]:
+                       component_freq_hz) -> ModalTransfer:
     """
     Absolute accelerations of the component and of its mount per unit base acceleration.
 
@@ -180,8 +180,10 @@ def component_transfer(modes: CoupledModes, damping: Damping, method: str,
 
     Returns
     -------
-    (component, mount) : ModalTransfer, ModalTransfer
-        Batch shape B + (n_inputs,).
+    ModalTransfer
+        Batch shape (2,) + B + (n_inputs,): the component, then the mount (unpack as
+        `component, mount = ...`); both share the coupled modes, so they evaluate and
+        integrate as one batch.
 
     Notes
     -----
@@ -194,27 +196,24 @@ def component_transfer(modes: CoupledModes, damping: Damping, method: str,
 
     """
     batch = modes.participation.shape
-    freq = np.broadcast_to(modes.frequencies_hz[..., None, :], batch)
-    zeta = np.broadcast_to(damping.at(modes.frequencies_hz)[..., None, :], batch)
-    zeros = np.zeros(batch)
-    t = np.broadcast_to(modes.rigid_motion.astype(complex), batch[:-1])
-
-    def transfer(constant, a, b, c):
-        return ModalTransfer(constant, np.stack([a, b, c], axis=-1).astype(complex), freq, zeta)
-
+    numerators = np.zeros((2,) + batch + (3,), complex)
     if method == 'modal':
         mount = modes.mount_participation
-        elastic = mount + modes.delta_participation
-        return transfer(t, zeros, zeros, -elastic), transfer(t, zeros, zeros, -mount)
-    if method == 'paper':
+        numerators[0, ..., 2] = -(mount + modes.delta_participation)
+        numerators[1, ..., 2] = -mount
+        constant = np.broadcast_to(modes.rigid_motion.astype(complex), (2,) + batch[:-1])
+    elif method == 'paper':
         fc = np.asarray(component_freq_hz, float)[..., None, None]
-        zeta_c = damping.at(fc)
         g = -modes.delta_participation
-        a = g * fc**2
-        b = g * 2j * zeta_c * fc
-        none = np.zeros(batch[:-1], complex)
-        return transfer(none, a, b, zeros), transfer(none, a, b, -g)
-    raise ValueError(f'method must be one of {", ".join(METHODS)}, got {show(method)}')
+        numerators[..., 0] = g * fc**2
+        numerators[..., 1] = g * 2j * damping.at(fc) * fc
+        numerators[1, ..., 2] = -g
+        constant = np.zeros((2,) + batch[:-1], complex)
+    else:
+        raise ValueError(f'method must be one of {", ".join(METHODS)}, got {show(method)}')
+    freq = np.broadcast_to(modes.frequencies_hz[..., None, :], (2,) + batch)
+    zeta = np.broadcast_to(damping.at(modes.frequencies_hz)[..., None, :], (2,) + batch)
+    return ModalTransfer(constant, numerators, freq, zeta)
 
 
 def bare_transfer(structure_freq_hz: np.ndarray, mount_shapes: np.ndarray,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -64,7 +65,7 @@ class PsdSpec:
         """Lowest and highest frequency [Hz]."""
         return float(self.freq_hz[0]), float(self.freq_hz[-1])
 
-    @property
+    @cached_property
     def exponents(self) -> np.ndarray:
         """Power-law exponent n_k of each segment [-] (0 = flat)."""
         return np.diff(np.log(self.level)) / np.diff(np.log(self.freq_hz))

@@ -67,20 +67,25 @@ class ModalTransfer:
 
     def shared_modes(self) -> tuple[np.ndarray, np.ndarray] | None:
         """(f_j [Hz], zeta_j) as (J,) arrays when every batch element has the same modes."""
-        fj = self.freq_hz.reshape(-1, self.freq_hz.shape[-1])
-        zeta = np.broadcast_to(self.zeta, self.freq_hz.shape).reshape(fj.shape)
-        if np.all(fj == fj[0]) and np.all(zeta == zeta[0]):
-            return fj[0], zeta[0]
+        fj = self.freq_hz
+        zeta = np.broadcast_to(self.zeta, fj.shape)
+        first = (0,) * (fj.ndim - 1)
+        if not any(fj.strides[:-1]) and not any(zeta.strides[:-1]):
+            return fj[first], zeta[first]                   # broadcast: shared by design
+        if np.all(fj == fj[first]) and np.all(zeta == zeta[first]):
+            return fj[first], zeta[first]
         return None
 
-    @staticmethod
-    def concatenate(transfers) -> ModalTransfer:
-        """Transfers of one batch shape, stacked along a new first axis."""
-        batch = np.broadcast_shapes(*(t.numerators.shape[:-1] for t in transfers))
-        return ModalTransfer(np.stack([t.constant for t in transfers]),
-                             np.stack([t.numerators for t in transfers]),
-                             np.stack([np.broadcast_to(t.freq_hz, batch) for t in transfers]),
-                             np.stack([np.broadcast_to(t.zeta, batch) for t in transfers]))
+    def __getitem__(self, index) -> ModalTransfer:
+        """The transfers at `index` of the leading batch axis."""
+        shape = self.numerators.shape[:-1]
+        return ModalTransfer(self.constant[index], self.numerators[index],
+                             np.broadcast_to(self.freq_hz, shape)[index],
+                             np.broadcast_to(self.zeta, shape)[index])
+
+    def __iter__(self):
+        """The transfers along the leading batch axis (`a, b = transfer`)."""
+        return (self[k] for k in range(self.numerators.shape[0]))
 
     def reshape(self, *shape) -> ModalTransfer:
         """The same transfers with batch shape `shape`."""
@@ -143,7 +148,7 @@ def integral_abs2(transfer: ModalTransfer, f_lo: float, f_hi: float) -> np.ndarr
     is continuous over the band.
 
     """
-    return _partial_fraction_abs2(*transfer.pole_residue(), f_lo, f_hi)
+    return _closed_form_moments(transfer.pole_residue(), f_lo, f_hi, (0,))[0]
 
 
 def integral_f2_abs2(transfer: ModalTransfer, f_lo: float, f_hi: float) -> np.ndarray:
@@ -157,24 +162,38 @@ def integral_f2_abs2(transfer: ModalTransfer, f_lo: float, f_hi: float) -> np.nd
     + 2 Re(conj(h) int f G) + int |G|^2, the last by `integral_abs2`'s formula.
 
     """
-    h, poles, residues = transfer.pole_residue()
-    c = residues.sum(axis=-1)
-    weighted = residues * poles
-    logs = np.log((f_hi - poles) / (f_lo - poles))
-    f_g = (c * (f_hi**2 - f_lo**2) / 2
-           + (weighted * ((f_hi - f_lo) + poles * logs)).sum(axis=-1))
-    return (np.abs(h) ** 2 * (f_hi**3 - f_lo**3) / 3 + 2 * (h.conj() * f_g).real
-            + _partial_fraction_abs2(c, poles, weighted, f_lo, f_hi))
+    return _closed_form_moments(transfer.pole_residue(), f_lo, f_hi, (2,))[0]
 
 
-def _partial_fraction_abs2(h, poles, residues, f_lo, f_hi) -> np.ndarray:
-    """Integral of |h + sum_k r_k / (f - p_k)|^2 over [f_lo, f_hi] (see `integral_abs2`)."""
+def _closed_form_moments(partial, f_lo: float, f_hi: float, orders) -> list[np.ndarray]:
+    """
+    Integrals of f^order |H|^2 over [f_lo, f_hi] for H in partial fractions (h, p, r).
+
+    The logarithms and the Cauchy matrix 1 / (conj p_k - p_m) are formed once for all the
+    orders (and once for the whole batch when its poles are shared).
+    """
+    h, poles, residues = partial
     logs = np.log((f_hi - poles) / (f_lo - poles))
-    cauchy = 1.0 / (poles.conj()[..., :, None] - poles[..., None, :])   # once if poles shared
-    s_at_conj = (cauchy @ residues[..., :, None])[..., 0]
-    return (np.abs(h) ** 2 * (f_hi - f_lo)
-            + 2 * (h.conj() * (residues * logs).sum(axis=-1)).real
-            + 2 * (residues * logs * s_at_conj.conj()).sum(axis=-1).real)
+    cauchy = 1.0 / (poles.conj()[..., :, None] - poles[..., None, :])
+
+    def abs2(h, residues):
+        s_at_conj = (cauchy @ residues[..., :, None])[..., 0]
+        r_logs = residues * logs
+        return (np.abs(h) ** 2 * (f_hi - f_lo) + 2 * (h.conj() * r_logs.sum(axis=-1)).real
+                + 2 * (r_logs * s_at_conj.conj()).sum(axis=-1).real)
+
+    out = []
+    for order in orders:
+        if order == 0:
+            out.append(abs2(h, residues))
+            continue
+        c = residues.sum(axis=-1)
+        weighted = residues * poles
+        f_g = (c * (f_hi**2 - f_lo**2) / 2
+               + (weighted * ((f_hi - f_lo) + poles * logs)).sum(axis=-1))
+        out.append(np.abs(h) ** 2 * (f_hi**3 - f_lo**3) / 3 + 2 * (h.conj() * f_g).real
+                   + abs2(c, weighted))
+    return out
 
 
 def spectral_moment(transfer: ModalTransfer, psd: PsdSpec, order: int = 0) -> np.ndarray:
@@ -196,21 +215,35 @@ def spectral_moment(transfer: ModalTransfer, psd: PsdSpec, order: int = 0) -> np
         One value per batch element.
 
     """
+    return spectral_moments(transfer, psd, (order,))[0]
+
+
+def spectral_moments(transfer: ModalTransfer, psd: PsdSpec,
+                     orders: tuple[int, ...] = (0, 2)) -> np.ndarray:
+    """`spectral_moment` for each of `orders` at once: shape (len(orders), ...)."""
     batch_shape = transfer.constant.shape
     flat = transfer.reshape(-1)
-    total = np.zeros(flat.constant.shape)
+    totals = np.zeros((len(orders),) + flat.constant.shape)
     exponents = psd.exponents
+    closed = [row for row, order in enumerate(orders) if order in CLOSED_FORM_ORDERS]
+    partial = None                # the partial fractions, shared by every flat segment
     for k, (f_lo, f_hi) in enumerate(zip(psd.freq_hz[:-1], psd.freq_hz[1:])):
-        if order in CLOSED_FORMS and exponents[k] == 0.0:
-            total += psd.level[k] * CLOSED_FORMS[order](flat, f_lo, f_hi)
-            continue
-        lo, hi, owner = _resonance_panels(flat.freq_hz, flat.zeta, f_lo, f_hi)
+        flat_segment = exponents[k] == 0.0
+        if flat_segment and closed:
+            partial = flat.pole_residue() if partial is None else partial
+            exact = _closed_form_moments(partial, f_lo, f_hi, [orders[r] for r in closed])
+            for row, value in zip(closed, exact):
+                totals[row] += psd.level[k] * value
+        for row, order in enumerate(orders):
+            if flat_segment and row in closed:
+                continue
+            lo, hi, owner = _resonance_panels(flat.freq_hz, flat.zeta, f_lo, f_hi)
 
-        def integrand(rows, f):
-            return f**order * np.abs(flat.take(rows).at_rows(f)) ** 2 * psd(f)
+            def integrand(rows, f, order=order):
+                return f**order * np.abs(flat.take(rows).at_rows(f)) ** 2 * psd(f)
 
-        total += integrate_panels(integrand, lo, hi, owner, len(total))
-    return total.reshape(batch_shape)
+            totals[row] += integrate_panels(integrand, lo, hi, owner, flat.constant.shape[0])
+    return totals.reshape((len(orders),) + batch_shape)
 
 
 def integrate_adaptive(func, edges: np.ndarray, rtol: float = QUADRATURE_RTOL,
@@ -284,8 +317,8 @@ def integrate_panels(func, lo: np.ndarray, hi: np.ndarray, owner: np.ndarray, n_
         owner, span = np.concatenate([owner, owner]), np.concatenate([span, span])
 
 
-CLOSED_FORMS = {0: integral_abs2, 2: integral_f2_abs2}
-"""Moments integrated in closed form on flat PSD segments, by order."""
+CLOSED_FORM_ORDERS = (0, 2)
+"""Moment orders integrated in closed form on flat PSD segments (`_closed_form_moments`)."""
 
 _EVALUATION_BLOCK = 1 << 21
 """Most (panel, node, mode) terms evaluated at once [-], to bound memory."""
