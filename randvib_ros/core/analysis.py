@@ -570,6 +570,9 @@ def _absent(value) -> bool:
 
 def _finite_positive(value, field: str, unit: str, upper: float | None = None) -> np.ndarray:
     """`value` as a float array, every element finite, positive (and at most `upper`)."""
+    if type(value) is float and math.isfinite(value) and value > 0 and (
+            upper is None or value <= upper):
+        return np.asarray(value)                      # the usual single number: fast path
     try:
         array = np.asarray(value, dtype=float)
     except (TypeError, ValueError):

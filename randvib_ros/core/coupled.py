@@ -201,7 +201,8 @@ def component_transfer(modes: CoupledModes, damping: Damping, method: str,
         mount = modes.mount_participation
         numerators[0, ..., 2] = -(mount + modes.delta_participation)
         numerators[1, ..., 2] = -mount
-        constant = np.broadcast_to(modes.rigid_motion.astype(complex), (2,) + batch[:-1])
+        constant = np.empty((2,) + batch[:-1], complex)
+        constant[...] = modes.rigid_motion
     elif method == 'paper':
         fc = np.asarray(component_freq_hz, float)[..., None, None]
         g = -modes.delta_participation
@@ -211,9 +212,8 @@ def component_transfer(modes: CoupledModes, damping: Damping, method: str,
         constant = np.zeros((2,) + batch[:-1], complex)
     else:
         raise ValueError(f'method must be one of {", ".join(METHODS)}, got {show(method)}')
-    freq = np.broadcast_to(modes.frequencies_hz[..., None, :], (2,) + batch)
-    zeta = np.broadcast_to(damping.at(modes.frequencies_hz)[..., None, :], (2,) + batch)
-    return ModalTransfer(constant, numerators, freq, zeta)
+    freq = modes.frequencies_hz[..., None, :]              # broadcast over pair and inputs
+    return ModalTransfer(constant, numerators, freq, damping.at(freq))
 
 
 def bare_transfer(structure_freq_hz: np.ndarray, mount_shapes: np.ndarray,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import scipy.linalg
@@ -67,7 +68,7 @@ class ModalModel:
         """Number of fixed-base modes N."""
         return len(self.frequencies_hz)
 
-    @property
+    @cached_property
     def total_mass(self) -> float:
         """Total mass of the structure [kg], the reference of mass ratios and percentages."""
         return float(np.max(self.rigid_body_mass))

@@ -38,9 +38,10 @@ class ModalTransfer:
     numerators : (..., J, 3) complex
         Coefficients (a_j, b_j, c_j) of each mode's numerator in powers of f [Hz].
     freq_hz : (..., J) float
-        Natural frequencies f_j [Hz].
+        Natural frequencies f_j [Hz]; any shape that broadcasts against the numerators'
+        (J,) when the whole batch shares its modes.
     zeta : (..., J) float
-        Modal damping ratios [-], each in (0, 1).
+        Modal damping ratios [-], each in (0, 1); broadcast like `freq_hz`.
 
     """
 
@@ -67,11 +68,12 @@ class ModalTransfer:
 
     def shared_modes(self) -> tuple[np.ndarray, np.ndarray] | None:
         """(f_j [Hz], zeta_j) as (J,) arrays when every batch element has the same modes."""
-        fj = self.freq_hz
-        zeta = np.broadcast_to(self.zeta, fj.shape)
+        fj, zeta = self.freq_hz, self.zeta
+        if fj.ndim == 1 and zeta.ndim == 1:
+            return fj, zeta
+        fj = np.broadcast_to(fj, np.broadcast_shapes(fj.shape, zeta.shape))
+        zeta = np.broadcast_to(zeta, fj.shape)
         first = (0,) * (fj.ndim - 1)
-        if not any(fj.strides[:-1]) and not any(zeta.strides[:-1]):
-            return fj[first], zeta[first]                   # broadcast: shared by design
         if np.all(fj == fj[first]) and np.all(zeta == zeta[first]):
             return fj[first], zeta[first]
         return None
@@ -221,29 +223,31 @@ def spectral_moment(transfer: ModalTransfer, psd: PsdSpec, order: int = 0) -> np
 def spectral_moments(transfer: ModalTransfer, psd: PsdSpec,
                      orders: tuple[int, ...] = (0, 2)) -> np.ndarray:
     """`spectral_moment` for each of `orders` at once: shape (len(orders), ...)."""
-    batch_shape = transfer.constant.shape
-    flat = transfer.reshape(-1)
-    totals = np.zeros((len(orders),) + flat.constant.shape)
+    batch_shape = transfer.numerators.shape[:-2]
+    totals = np.zeros((len(orders),) + batch_shape)
     exponents = psd.exponents
+    flat = None                   # the batch as rows, for the quadrature of sloped segments
     closed = [row for row, order in enumerate(orders) if order in CLOSED_FORM_ORDERS]
     partial = None                # the partial fractions, shared by every flat segment
     for k, (f_lo, f_hi) in enumerate(zip(psd.freq_hz[:-1], psd.freq_hz[1:])):
         flat_segment = exponents[k] == 0.0
         if flat_segment and closed:
-            partial = flat.pole_residue() if partial is None else partial
+            partial = transfer.pole_residue() if partial is None else partial
             exact = _closed_form_moments(partial, f_lo, f_hi, [orders[r] for r in closed])
             for row, value in zip(closed, exact):
                 totals[row] += psd.level[k] * value
         for row, order in enumerate(orders):
             if flat_segment and row in closed:
                 continue
+            flat = transfer.reshape(-1) if flat is None else flat
             lo, hi, owner = _resonance_panels(flat.freq_hz, flat.zeta, f_lo, f_hi)
 
-            def integrand(rows, f, order=order):
+            def integrand(rows, f, order=order, flat=flat):
                 return f**order * np.abs(flat.take(rows).at_rows(f)) ** 2 * psd(f)
 
-            totals[row] += integrate_panels(integrand, lo, hi, owner, flat.constant.shape[0])
-    return totals.reshape((len(orders),) + batch_shape)
+            totals[row] += integrate_panels(integrand, lo, hi, owner,
+                                            flat.constant.shape[0]).reshape(batch_shape)
+    return totals
 
 
 def integrate_adaptive(func, edges: np.ndarray, rtol: float = QUADRATURE_RTOL,
