@@ -24,7 +24,12 @@ from randvib_ros.core.excitation import parse_axis, parse_excitation
 from randvib_ros.core.modal import ModalModel, ModeSelection, select_modes
 from randvib_ros.core.psd import PsdSpec
 from randvib_ros.core.receptance import ReceptanceTransfer
-from randvib_ros.core.spectral import ModalTransfer, spectral_moment, spectral_moments
+from randvib_ros.core.spectral import (
+    ModalTransfer,
+    spectral_moment,
+    spectral_moments,
+    squared_magnitude,
+)
 
 POINTS_PER_OCTAVE = 48
 """Density of the default output frequency grid [1/octave]."""
@@ -358,21 +363,21 @@ def validate_components(model: ModalModel, psd: PsdSpec, *, hard_mounted_frequen
     if mass_given:
         mass = _finite_positive(component_mass, 'component_mass', '[kg]')
         ratio = mass / total
-        if np.any(ratio > MAX_MASS_RATIO):
+        if (ratio > MAX_MASS_RATIO).any():
             require(False, 'component_mass',
                     f'be at most {MAX_MASS_RATIO:g} x the structure mass ({total:.4g} kg)',
                     _first(mass, ratio > MAX_MASS_RATIO))
     else:
         ratio = _finite_positive(mass_ratio, 'mass_ratio', '[-]', MAX_MASS_RATIO)
         mass = ratio * total
-    if np.any(ratio < MIN_MASS_RATIO):
+    if (ratio < MIN_MASS_RATIO).any():
         field, value = (('component_mass', mass) if mass_given else ('mass_ratio', ratio))
         require(False, field, f'be at least {MIN_MASS_RATIO:g} x the structure mass '
                 f'({MIN_MASS_RATIO * total:.4g} kg): a lighter component does not load it',
                 _first(value, ratio < MIN_MASS_RATIO))
     fc = _finite_positive(hard_mounted_frequency_hz, 'hard_mounted_frequency', '[Hz]')
-    fc_low = float(np.min(model.frequencies_hz)) / FC_RANGE_FACTOR
-    fc_high = float(np.max(model.frequencies_hz)) * FC_RANGE_FACTOR
+    f_min, f_max = model.frequency_range_hz
+    fc_low, fc_high = f_min / FC_RANGE_FACTOR, f_max * FC_RANGE_FACTOR
     outside_model = (fc < fc_low) | (fc > fc_high)
     if outside_model.any():
         require(False, 'hard_mounted_frequency',
@@ -463,7 +468,7 @@ def evaluate_component(model: ModalModel, psd: PsdSpec, *, freq_hz=None,
                       interface_mean_square=mount_square, bare_mean_square=bare.mean_square,
                       coupled_frequencies_hz=coupled.frequencies_hz)
     crossing_rate = math.sqrt(second_moment / mean_square) if mean_square > 0 else 0.0
-    bare_at_fc = float((np.abs(bare.transfer([fc])[:, 0]) ** 2).sum() * psd(fc))
+    bare_at_fc = float(squared_magnitude(bare.transfer([fc])).sum() * psd(fc))
     coupled_freq = coupled.frequencies_hz
     if freq_hz is None:
         grid, input_psd, bare_psd = placements.freq_hz, placements.input_psd, bare.psd
@@ -539,7 +544,7 @@ def response_moment(transfer, psd: PsdSpec, order: int = 0) -> float:
 
 def _response_psd(transfer, grid: np.ndarray, input_psd: np.ndarray) -> np.ndarray:
     """Sum over the uncorrelated inputs (the last batch axis) of |H|^2 S on the grid."""
-    return (np.abs(transfer(grid)) ** 2).sum(axis=-2) * input_psd
+    return squared_magnitude(transfer(grid)).sum(axis=-2) * input_psd
 
 
 def _require_solvable(case: ComponentCase, **results) -> None:
@@ -552,8 +557,15 @@ def _require_solvable(case: ComponentCase, **results) -> None:
     refused, naming its inputs, rather than answered with NaN or infinity.
     """
     for name, value in results.items():
+        square = name.endswith('square')
+        if type(value) is float:                            # the usual scalar: no numpy
+            if math.isfinite(value) and not (square and value < 0):
+                continue
         value = np.atleast_1d(np.asarray(value, dtype=float))
-        bad = ~np.isfinite(value) | ((value < 0) if name.endswith('square') else False)
+        # A finite sum means every element is finite: NaN and infinity propagate.
+        if math.isfinite(np.add.reduce(value, axis=None)) and not (square and value.min() < 0):
+            continue
+        bad = ~np.isfinite(value) | ((value < 0) if square else False)
         if bad.any():
             where = {'hard_mounted_frequency': case.hard_mounted_frequency_hz,
                      'component_mass': case.component_mass,
@@ -565,6 +577,8 @@ def _require_solvable(case: ComponentCase, **results) -> None:
 
 def _absent(value) -> bool:
     """None or a scalar zero: a field left at its ROS default."""
+    if type(value) is float:
+        return value == 0.0
     return value is None or (np.ndim(value) == 0 and value == 0)
 
 

@@ -131,11 +131,13 @@ def solve_coupled(structure_freq_hz: np.ndarray, mount_shapes: np.ndarray,
     root_m = np.sqrt(mass)[..., None]
     wc2 = (fc**2)[..., None]
     n = len(phi)
-    stiffness = np.zeros(mass.shape + (n + 1, n + 1))
-    stiffness[..., :n, :n] = np.diag(lam) + (mass[..., None] * wc2)[..., None] * np.outer(phi,
-                                                                                          phi)
-    stiffness[..., :n, n] = stiffness[..., n, :n] = -root_m * wc2 * phi
-    stiffness[..., n, n] = wc2[..., 0]
+    # diag(Lambda, 0) + w_c^2 u u^T with u = (sqrt(m_c) phi, -1): a rank-one update
+    u = np.empty(mass.shape + (n + 1,))
+    u[..., :n] = root_m * phi
+    u[..., n] = -1.0
+    stiffness = wc2[..., None] * u[..., :, None] * u[..., None, :]
+    diagonal = np.arange(n)
+    stiffness[..., diagonal, diagonal] += lam
     try:
         eigenvalues, vectors = np.linalg.eigh(stiffness)
     except np.linalg.LinAlgError:
@@ -144,7 +146,7 @@ def solve_coupled(structure_freq_hz: np.ndarray, mount_shapes: np.ndarray,
                          f'{_span(fc)} Hz, m_c {_span(mass)} kg') from None
     v_q, v_s = vectors[..., :n, :], vectors[..., n, :]
     mount = phi @ v_q                                                   # (..., N+1)
-    forcing = np.einsum('...kj,ki->...ij', v_q, participation)          # V_q^T l R
+    forcing = participation.T @ v_q                                     # (V_q^T l R)^T
     rigid = np.asarray(rigid_motion, float)
     participation_l = -(forcing + rigid[:, None] * (root_m * v_s)[..., None, :])
     return CoupledModes(

@@ -69,6 +69,11 @@ class ModalModel:
         return len(self.frequencies_hz)
 
     @cached_property
+    def frequency_range_hz(self) -> tuple[float, float]:
+        """Lowest and highest fixed-base natural frequency [Hz]."""
+        return float(np.min(self.frequencies_hz)), float(np.max(self.frequencies_hz))
+
+    @cached_property
     def total_mass(self) -> float:
         """Total mass of the structure [kg], the reference of mass ratios and percentages."""
         return float(np.max(self.rigid_body_mass))

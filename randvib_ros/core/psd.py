@@ -70,6 +70,11 @@ class PsdSpec:
         """Power-law exponent n_k of each segment [-] (0 = flat)."""
         return np.diff(np.log(self.level)) / np.diff(np.log(self.freq_hz))
 
+    @cached_property
+    def _log_table(self) -> tuple[np.ndarray, np.ndarray]:
+        """The interpolation axes: logarithms of the breakpoint frequencies [Hz] and levels."""
+        return np.log(self.freq_hz), np.log(self.level)
+
     @property
     def slopes_db_per_octave(self) -> np.ndarray:
         """Slope of each segment [dB/octave]."""
@@ -79,8 +84,7 @@ class PsdSpec:
         """Level at `freq_hz` [Hz], [(m/s^2)^2/Hz]; zero outside the band."""
         freq = np.asarray(freq_hz, dtype=float)
         inside = (freq >= self.freq_hz[0]) & (freq <= self.freq_hz[-1])
-        log_level = np.interp(np.log(np.where(inside, freq, self.freq_hz[0])),
-                              np.log(self.freq_hz), np.log(self.level))
+        log_level = np.interp(np.log(np.where(inside, freq, self.freq_hz[0])), *self._log_table)
         return np.where(inside, np.exp(log_level), 0.0)
 
     def mean_square(self) -> float:

@@ -58,9 +58,14 @@ class ModalTransfer:
             # One set of modes for the whole batch: 1 / D_j(f) once, one matrix product for
             # the three numerator powers, the powers of f applied after the sum over modes.
             fj, zeta = shared
-            inverse = 1.0 / ((fj**2)[:, None] - f**2 + (2j * zeta * fj)[:, None] * f)
-            terms = np.moveaxis(self.numerators, -1, 0) @ inverse            # (3, ..., n)
-            return self.constant[..., None] + terms[0] + (terms[1] + terms[2] * f) * f
+            inverse = reciprocal((fj**2)[:, None] - f**2, (2 * zeta * fj)[:, None] * f)
+            out = np.empty(self.constant.shape + f.shape, complex)
+            out[...] = self.constant[..., None]
+            for power in range(3):                     # only the powers present, 'modal': f^2
+                coeff = self.numerators[..., power]
+                if coeff.any():
+                    out += _modal_sum(coeff, inverse) * (f**power if power else 1.0)
+            return out
         fj = self.freq_hz[..., None]
         denominator = fj**2 - f**2 + 2j * self.zeta[..., None] * fj * f
         a, b, c = (self.numerators[..., k, None] for k in range(3))
@@ -69,8 +74,9 @@ class ModalTransfer:
     def shared_modes(self) -> tuple[np.ndarray, np.ndarray] | None:
         """(f_j [Hz], zeta_j) as (J,) arrays when every batch element has the same modes."""
         fj, zeta = self.freq_hz, self.zeta
-        if fj.ndim == 1 and zeta.ndim == 1:
-            return fj, zeta
+        j = fj.shape[-1]
+        if fj.size == j and zeta.size == j:                # one row, broadcast by design
+            return fj.reshape(j), zeta.reshape(j)
         fj = np.broadcast_to(fj, np.broadcast_shapes(fj.shape, zeta.shape))
         zeta = np.broadcast_to(zeta, fj.shape)
         first = (0,) * (fj.ndim - 1)
@@ -133,6 +139,31 @@ class ModalTransfer:
         return (constant, np.concatenate([p1, p2], axis=-1), np.concatenate([r1, r2], axis=-1))
 
 
+def _modal_sum(coeff: np.ndarray, inverse: np.ndarray) -> np.ndarray:
+    """sum_j coeff_j inverse_j(f): (..., J) by (J, n) complex -> (..., n)."""
+    rows = coeff.reshape(-1, coeff.shape[-1])
+    if rows.imag.any():
+        product = rows @ inverse
+    else:                            # real coefficients: one real product, half the work
+        product = (rows.real @ inverse.view(float)).view(complex)
+    return product.reshape(coeff.shape[:-1] + inverse.shape[-1:])
+
+
+def reciprocal(real: np.ndarray, imag: np.ndarray) -> np.ndarray:
+    """1 / (real + i imag) for non-zero real arrays, in real arithmetic (faster in numpy)."""
+    scale = real * real + imag * imag
+    out = np.empty(scale.shape, complex)
+    np.divide(real, scale, out=out.real)
+    np.divide(imag, scale, out=out.imag)
+    np.negative(out.imag, out=out.imag)
+    return out
+
+
+def squared_magnitude(values: np.ndarray) -> np.ndarray:
+    """|values|^2 of a complex array, without the square root of `np.abs`."""
+    return values.real**2 + values.imag**2
+
+
 def integral_abs2(transfer: ModalTransfer, f_lo: float, f_hi: float) -> np.ndarray:
     """
     Exact integral of |H(f)|^2 over [f_lo, f_hi] [Hz]: shape (...,).
@@ -181,7 +212,7 @@ def _closed_form_moments(partial, f_lo: float, f_hi: float, orders) -> list[np.n
     def abs2(h, residues):
         s_at_conj = (cauchy @ residues[..., :, None])[..., 0]
         r_logs = residues * logs
-        return (np.abs(h) ** 2 * (f_hi - f_lo) + 2 * (h.conj() * r_logs.sum(axis=-1)).real
+        return (squared_magnitude(h) * (f_hi - f_lo) + 2 * (h.conj() * r_logs.sum(axis=-1)).real
                 + 2 * (r_logs * s_at_conj.conj()).sum(axis=-1).real)
 
     out = []
@@ -193,7 +224,7 @@ def _closed_form_moments(partial, f_lo: float, f_hi: float, orders) -> list[np.n
         weighted = residues * poles
         f_g = (c * (f_hi**2 - f_lo**2) / 2
                + (weighted * ((f_hi - f_lo) + poles * logs)).sum(axis=-1))
-        out.append(np.abs(h) ** 2 * (f_hi**3 - f_lo**3) / 3 + 2 * (h.conj() * f_g).real
+        out.append(squared_magnitude(h) * (f_hi**3 - f_lo**3) / 3 + 2 * (h.conj() * f_g).real
                    + abs2(c, weighted))
     return out
 
@@ -243,7 +274,7 @@ def spectral_moments(transfer: ModalTransfer, psd: PsdSpec,
             lo, hi, owner = _resonance_panels(flat.freq_hz, flat.zeta, f_lo, f_hi)
 
             def integrand(rows, f, order=order, flat=flat):
-                return f**order * np.abs(flat.take(rows).at_rows(f)) ** 2 * psd(f)
+                return f**order * squared_magnitude(flat.take(rows).at_rows(f)) * psd(f)
 
             totals[row] += integrate_panels(integrand, lo, hi, owner,
                                             flat.constant.shape[0]).reshape(batch_shape)
