@@ -1,15 +1,16 @@
 """
 Benchmark: the evaluate service's round trip across two processes, against std_srvs/Trigger.
 
-Server processes: (1) the `randvib` node with, on the same multi-threaded executor (same
-thread count as `randvib_node`), a trivial `std_srvs/srv/Trigger` service and an
-EvaluateComponent service that returns one precomputed response (the default arrays, no
-computation); (2) a plain single-threaded rclpy node with a Trigger service (the usual ROS
-baseline). This process calls each service in turn (warm-up first), f_c varied per
-evaluate request, and reports p50/p99 of each round trip and the ratios. The response
-carries the default arrays (48 points per octave over the PSD band: 432 points for the
-'paper' PSD, three float64 arrays). The same evaluations computed in this process by
-`evaluate_component` give the share of the round trip that is computation.
+Server processes: (1) the `randvib` node with, on the same executor as `randvib_node`
+(`node_executor`) and served the way its evaluations are, a trivial `std_srvs/srv/Trigger`
+service and an EvaluateComponent service that returns one precomputed response (the default
+arrays, no computation); (2) a plain single-threaded rclpy node with a Trigger service (the
+usual ROS baseline, the trivial call the target refers to). This process calls each service
+in turn (warm-up first), f_c varied per evaluate request, and reports p50/p99 of each round
+trip and the ratios. The response carries the default arrays (48 points per octave over the
+PSD band: 432 points for the 'paper' PSD, three float64 arrays). The same evaluations
+computed in this process by `evaluate_component` give the share of the round trip that is
+computation.
 
 Throughput: 1, 4 and 16 client processes, each with its own rclpy context, call the
 service back to back for a fixed time after a common start; evaluations per second as a
@@ -61,12 +62,13 @@ def serve() -> int:
 
     from randvib_interfaces.srv import EvaluateComponent
     import rclpy
-    from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+    from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+    from rclpy.executors import ExternalShutdownException
     from rclpy.node import Node
     from std_srvs.srv import Trigger
 
     from randvib_ros.core.analysis import RandvibWarning
-    from randvib_ros.node.server import RandvibNode, executor_threads
+    from randvib_ros.node.server import RandvibNode, node_executor
 
     warnings.simplefilter('ignore', RandvibWarning)
     rclpy.init()
@@ -76,13 +78,15 @@ def serve() -> int:
         canned = node.on_evaluate(EvaluateComponent.Request(hard_mounted_frequency=144.4,
                                                             **REQUEST), None)
         bench = Node('bench')
+        inline = MutuallyExclusiveCallbackGroup()          # served as the evaluations are
         bench.create_service(Trigger, TRIGGER,
-                             lambda request, response: Trigger.Response(success=True))
-        bench.create_service(EvaluateComponent, CANNED, lambda request, response: canned)
+                             lambda request, response: Trigger.Response(success=True),
+                             callback_group=inline)
+        bench.create_service(EvaluateComponent, CANNED, lambda request, response: canned,
+                             callback_group=inline)
         nodes = [node, bench]
-        executor = MultiThreadedExecutor(num_threads=executor_threads())
-        for n in nodes:
-            executor.add_node(n)
+        executor = node_executor(node, inline_groups=[inline])
+        executor.add_node(bench)
         print('ready', flush=True)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -24,11 +24,11 @@ from randvib_interfaces.srv import EvaluateComponent
 import rclpy
 from rclpy.action import ActionClient
 from rclpy.context import Context
-from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from randvib_ros.node.server import latched_qos
+from randvib_ros.node.server import latched_qos, node_executor
 from randvib_ros.node.tools import call_with_retry
 
 # Read by rcl when a context is initialised (not at import), inherited by child processes.
@@ -64,10 +64,9 @@ def ros_context():
 
 
 @contextlib.contextmanager
-def spinning(node, threads: int = 4):
-    """Spin `node` on a multi-threaded executor in a background thread."""
-    executor = MultiThreadedExecutor(num_threads=threads, context=node.context)
-    executor.add_node(node)
+def spinning(node):
+    """Spin `node` on the node's own executor (`node_executor`) in a background thread."""
+    executor = node_executor(node)
     thread = threading.Thread(target=executor.spin, daemon=True)
     thread.start()
     try:

@@ -22,13 +22,12 @@ from action_msgs.msg import GoalStatus
 from hypothesis import HealthCheck, given, seed, settings
 from hypothesis import strategies as st
 import pytest
-from rclpy.executors import MultiThreadedExecutor
 from rclpy.parameter import Parameter
 from ros_support import TIMEOUT_S, Client, Process, node_command, ros_context
 
 from randvib_ros.core.analysis import RandvibWarning, evaluate_component
 from randvib_ros.core.units import accel_to_g
-from randvib_ros.node.server import RandvibNode
+from randvib_ros.node.server import RandvibNode, node_executor
 
 SCALE = float(os.environ.get('RANDVIB_FUZZ_SCALE', '1'))
 MAX_SWEEP_POINTS = 200
@@ -229,8 +228,7 @@ def context():
 def test_fuzz_in_process_node(context, truss, paper_psd, record_property):
     node = RandvibNode(context=context, namespace='/fuzz', parameter_overrides=[
         Parameter('max_sweep_points', value=MAX_SWEEP_POINTS)])
-    executor = MultiThreadedExecutor(num_threads=4, context=context)
-    executor.add_node(node)
+    executor = node_executor(node)
     crashed = []
 
     def spin():

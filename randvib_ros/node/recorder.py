@@ -1,9 +1,10 @@
 """
-The node's MCAP recording: full message definitions, topics, and a background log writer.
+The node's MCAP recording: full message definitions, topics, and the log writing.
 
-`NodeRecorder` takes the node's traffic from its callbacks (a non-blocking queue put) and,
-on its own thread, serialises each message with `rclpy.serialization.serialize_message` (the CDR
-bytes the middleware sends) and writes it with `randvib_ros.recording.writer.LogWriter`.
+`NodeRecorder` takes the node's traffic from its callbacks (an append to a list of waiting
+messages) and, after each evaluate response is sent or on its background thread, serialises
+each message with `rclpy.serialization.serialize_message` (the CDR bytes the middleware
+sends) and writes it with `randvib_ros.recording.writer.LogWriter`.
 Each evaluate call becomes two `EvaluateComponent_Event` messages (REQUEST_RECEIVED with
 the request, RESPONSE_SENT with the response) with the same `sequence_number`, the node's
 count of calls since it started; rclpy hands a service callback no client identity, so
@@ -15,10 +16,10 @@ the node keeps serving, and the file written so far stays readable.
 
 from __future__ import annotations
 
+import collections
 from dataclasses import dataclass
 import itertools
 import json
-import queue
 import threading
 import time
 
@@ -35,11 +36,10 @@ from randvib_ros.recording.layout import (
 from randvib_ros.recording.writer import LogWriter, RecordingError
 
 QUEUE_DEPTH = 4096
-"""Messages the recorder holds before it drops new ones (it logs the first drop)."""
+"""Messages waiting to be written before the recorder drops new ones (it logs the first)."""
 
-DEFER_S = 0.0005
-"""The writer thread waits this long after a message arrives before it takes the GIL, so the
-evaluate response goes out first [s]."""
+DRAIN_PERIOD_S = 0.05
+"""Longest time a message waits for the background thread when nothing drains it [s]."""
 
 def _split_type(type_name: str) -> tuple[str, str, str]:
     parts = type_name.strip('/').split('/')
@@ -169,7 +169,14 @@ class RecordingConfig:
 
 class NodeRecorder:
     """
-    Record the node's messages to an MCAP log from a background thread.
+    Record the node's messages to an MCAP log, written after the responses go out.
+
+    Callbacks only append to a list of waiting messages. The executor calls `drain` right
+    after it sends each evaluate response, so the log is written in the serving thread
+    between requests and never competes with an evaluation for the GIL (a writer thread of
+    its own did, adding ~30 % to each round trip on two cores); a background thread drains
+    every `DRAIN_PERIOD_S` what no evaluation drained (sweep results, a node spun by another
+    executor) and keeps the time-based chunk flush.
 
     Parameters
     ----------
@@ -190,9 +197,12 @@ class NodeRecorder:
         self._event_info = ServiceEventInfo
         self.event_topic = event_topic
         self._sequence = itertools.count(1)
-        self._queue: queue.Queue | None = None
+        self._pending: collections.deque | None = None    # waiting messages, None = closed
+        self._writer: LogWriter | None = None
+        self._write_lock = threading.Lock()                  # held while writing
         self._thread: threading.Thread | None = None
-        self._lock = threading.Lock()
+        self._stop_thread = threading.Event()
+        self._lock = threading.Lock()                        # start/stop
         self.config: RecordingConfig | None = None
         self.files: list = []
         self.failed: str | None = None
@@ -202,7 +212,7 @@ class NodeRecorder:
     @property
     def active(self) -> bool:
         """Whether messages are being recorded (a log is open and has not failed)."""
-        return self._queue is not None and self.failed is None
+        return self._pending is not None and self.failed is None
 
     def start(self, config: RecordingConfig, topics: list[Topic], initial=(),
               metadata: dict | None = None) -> None:
@@ -218,99 +228,112 @@ class NodeRecorder:
             self.failed = None
             self._dropped = 0
             self.files = []
-            self._queue = queue.Queue(maxsize=QUEUE_DEPTH)
-            for topic, message, stamp in initial:
-                self._queue.put(('message', topic, message, stamp))
+            try:
+                self._writer = LogWriter(config.path, topics, max_bytes=config.max_bytes,
+                                         max_duration_s=config.max_duration_s)
+            except RecordingError as exc:
+                self._writer = None
+                self._fail(exc)
+            pending = collections.deque(('message', topic, message, stamp)
+                                        for topic, message, stamp in initial)
             if metadata is not None:
-                self._queue.put(('metadata', metadata))
-            self._thread = threading.Thread(
-                target=self._run, args=(config, topics, self._queue), daemon=True,
-                name='randvib_recorder')
+                pending.append(('metadata', metadata))
+            self._pending = pending
+            self._stop_thread = threading.Event()
+            self._thread = threading.Thread(target=self._run, args=(self._stop_thread,),
+                                            daemon=True, name='randvib_recorder')
             self._thread.start()
 
     def stop(self) -> None:
-        """Close the current log (summary and index written) and wait for the thread."""
+        """Write what is waiting, close the log (summary and index) and end its thread."""
         with self._lock:
-            thread, work = self._thread, self._queue
-            self._thread = self._queue = None
-        if thread is not None:
-            work.put(('stop',))
-            thread.join()
+            thread, self._thread = self._thread, None
+            if thread is not None:
+                self._stop_thread.set()
+                thread.join()
 
     def evaluation(self, request, response, received_ns: int, sent_ns: int) -> None:
         """Record one evaluate call (request received at, response sent at [ns])."""
-        if self._queue is not None and self.failed is None:
-            self._put(('evaluation', request, response, received_ns, sent_ns,
-                       next(self._sequence)))
+        self._put(('evaluation', request, response, received_ns, sent_ns,
+                   next(self._sequence)))
 
     def message(self, topic: str, message, stamp_ns: int | None = None) -> None:
         """Record a published message (at `stamp_ns`, default now [ns since the epoch])."""
-        if self._queue is not None and self.failed is None:
-            self._put(('message', topic, message,
-                       time.time_ns() if stamp_ns is None else stamp_ns))
+        self._put(('message', topic, message, time.time_ns() if stamp_ns is None else stamp_ns))
 
     def metadata(self, data: dict) -> None:
         """Record a `randvib` metadata record (parameters now in force)."""
-        if self._queue is not None and self.failed is None:
-            self._put(('metadata', data))
+        self._put(('metadata', data))
 
-    # --- the writer thread ------------------------------------------------------------------
+    def drain(self) -> None:
+        """
+        Write the waiting messages now, in the calling thread.
+
+        Chunks are left to the background thread to finish: compressing one (~1 MB) takes
+        milliseconds, with the GIL released, which the serving thread should not wait for.
+        """
+        if self._pending:
+            with self._write_lock:
+                self._write_pending(finish_chunks=False)
+
+    # --- writing ----------------------------------------------------------------------------
 
     def _put(self, item) -> None:
-        try:
-            self._queue.put_nowait(item)
-        except queue.Full:
+        pending = self._pending
+        if pending is None or self.failed is not None:
+            return
+        if len(pending) >= QUEUE_DEPTH:
             self._dropped += 1
             if self._dropped == 1:
                 self._report(f'recording to {self.config.path} cannot keep up: dropping '
-                             f'messages (queue of {QUEUE_DEPTH} full)')
-        except AttributeError:                      # stopped meanwhile
-            pass
+                             f'messages ({QUEUE_DEPTH} waiting)')
+            return
+        pending.append(item)
 
-    def _run(self, config: RecordingConfig, topics: list[Topic], work: queue.Queue) -> None:
+    def _run(self, stop: threading.Event) -> None:
+        while not stop.wait(DRAIN_PERIOD_S):
+            with self._write_lock:
+                self._write_pending()
+        with self._write_lock:
+            self._write_pending()
+            writer, self._writer, self._pending = self._writer, None, None
+            if writer is not None:
+                try:
+                    writer.close()
+                except RecordingError as exc:
+                    self._fail(exc)
+                self.files = writer.files
+
+    def _write_pending(self, finish_chunks: bool = True) -> None:
+        """Write every waiting message (holding the lock), then finish a chunk that is due."""
         from rclpy.serialization import serialize_message
 
+        pending, writer = self._pending, self._writer
+        if pending is None or writer is None:
+            if pending:
+                pending.clear()                      # failed: drop, never block callbacks
+            return
         try:
-            writer = LogWriter(config.path, topics, max_bytes=config.max_bytes,
-                               max_duration_s=config.max_duration_s)
-        except RecordingError as exc:
-            self._fail(exc)
-            writer = None
-        while True:
-            timeout = None if writer is None else writer.seconds_to_flush()
-            try:
-                item = work.get(timeout=timeout)
-                time.sleep(DEFER_S)
-            except queue.Empty:
-                item = ('tick',)
-            if item[0] == 'stop':
-                break
-            if writer is None:
-                continue                              # failed: drain, never block callbacks
-            try:
-                if item[0] == 'tick':
-                    writer.tick()
-                elif item[0] == 'metadata':
+            while pending:
+                item = pending.popleft()
+                if item[0] == 'metadata':
                     writer.add_metadata(METADATA_NAME, item[1])
                 elif item[0] == 'message':
                     _, topic, message, stamp = item
-                    writer.write(topic, serialize_message(message), stamp)
+                    writer.write(topic, serialize_message(message), stamp, flush=finish_chunks)
                 else:
-                    self._write_evaluation(writer, serialize_message, *item[1:])
-                self.files = writer.files
-            except RecordingError as exc:
-                self._fail(exc)
-                self.files = writer.files
-                writer = None
-        if writer is not None:
-            try:
-                writer.close()
-            except RecordingError as exc:
-                self._fail(exc)
-            self.files = writer.files
+                    self._write_evaluation(writer, serialize_message, *item[1:],
+                                           flush=finish_chunks)
+            if finish_chunks:
+                writer.tick()
+        except RecordingError as exc:
+            self._fail(exc)
+            self._writer = None
+            pending.clear()
+        self.files = writer.files
 
     def _write_evaluation(self, writer, serialize, request, response, received_ns: int,
-                          sent_ns: int, sequence: int) -> None:
+                          sent_ns: int, sequence: int, flush: bool = True) -> None:
         if self._events is None:        # built once: constructing them costs ~30 us a call
             self._events = {kind: self._srv_type.Event(info=self._event_info(event_type=kind))
                             for kind in (REQUEST_RECEIVED, RESPONSE_SENT)}
@@ -324,7 +347,7 @@ class NodeRecorder:
                 event.response = [response]
             data = serialize(event)
             event.request, event.response = [], []
-            writer.write(self.event_topic, data, stamp, sequence=sequence)
+            writer.write(self.event_topic, data, stamp, sequence=sequence, flush=flush)
 
     def _fail(self, exc: RecordingError) -> None:
         self.failed = str(exc)

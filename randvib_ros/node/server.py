@@ -22,10 +22,10 @@ current log and opens the new one ('' stops recording). With `service_introspect
 'contents', rcl also publishes those service events on that topic, for an outside recorder
 (`randvib bag record`, `ros2 bag record --services`).
 
-The evaluate service and the action live in separate callback groups on a multi-threaded
-executor, so evaluations are answered while a sweep runs. Evaluations run one at a time, in
-arrival order (they hold the GIL: concurrent ones would only slow each other), from a
-request queue of `REQUEST_QUEUE_DEPTH`.
+The node runs on a `ServingExecutor` (`node_executor`): evaluations in the spinning thread,
+one at a time in arrival order (they hold the GIL: concurrent ones would only slow each
+other), from a request queue of `REQUEST_QUEUE_DEPTH`; the sweep, its cancel requests and
+the parameter services on worker threads, so evaluations are answered while a sweep runs.
 """
 
 from __future__ import annotations
@@ -50,7 +50,7 @@ from rcl_interfaces.msg import (
 import rclpy
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -68,6 +68,7 @@ from randvib_ros.node.convert import (
     response_from_load,
     sweep_result_from_grid,
 )
+from randvib_ros.node.executor import ServingExecutor
 from randvib_ros.node.recorder import (
     NodeRecorder,
     RecordingConfig,
@@ -159,9 +160,10 @@ class RandvibNode(Node):
 
         self._model_info_pub = self.create_publisher(ModelInfo, '~/model_info', latched_qos())
         self._sweep_pub = self.create_publisher(SweepResult, '~/sweep_results', latched_qos())
+        self.evaluate_group = MutuallyExclusiveCallbackGroup()   # run inline by the executor
         self._evaluate_srv = self.create_service(
             EvaluateComponent, '~/evaluate_component', self.on_evaluate,
-            qos_profile=service_qos(), callback_group=MutuallyExclusiveCallbackGroup())
+            qos_profile=service_qos(), callback_group=self.evaluate_group)
         self._model_info = None
         self._recorder = NodeRecorder(
             self.get_logger().error, EvaluateComponent,
@@ -275,6 +277,10 @@ class RandvibNode(Node):
 
     # --- the evaluate service ---------------------------------------------------------------
 
+    def write_log(self) -> None:
+        """Write the log's waiting messages now (the executor calls it between requests)."""
+        self._recorder.drain()
+
     def on_evaluate(self, request: EvaluateComponent.Request,
                     response: EvaluateComponent.Response) -> EvaluateComponent.Response:
         """One component: sigma [g], the PSDs [g^2/Hz]; a refused request gets the reason."""
@@ -384,8 +390,22 @@ class RandvibNode(Node):
 
 
 def executor_threads() -> int:
-    """Worker threads of the node's executor: a sweep, concurrent evaluations, parameters."""
+    """Worker threads of the node's executor: a sweep, its cancels, parameter services."""
     return max(4, len(os.sched_getaffinity(0)) + 2)
+
+
+def node_executor(*nodes: RandvibNode, inline_groups=()) -> ServingExecutor:
+    """An executor spinning `nodes`: their evaluations (and `inline_groups`) inline."""
+    def write_logs():
+        for node in nodes:
+            node.write_log()
+
+    executor = ServingExecutor([n.evaluate_group for n in nodes] + list(inline_groups),
+                               executor_threads(), after_inline=write_logs,
+                               context=nodes[0].context)
+    for node in nodes:
+        executor.add_node(node)
+    return executor
 
 
 def _wake_on_shutdown(context, executor, done: threading.Event) -> None:
@@ -423,8 +443,7 @@ def main(args=None) -> int:
     status = 0
     try:
         node = RandvibNode()
-        executor = MultiThreadedExecutor(num_threads=executor_threads())
-        executor.add_node(node)
+        executor = node_executor(node)
         watch = threading.Thread(target=_wake_on_shutdown,
                                  args=(node.context, executor, watch_done), daemon=True)
         watch.start()

@@ -204,12 +204,14 @@ class LogWriter:
             self._guard(self._writer.add_metadata, name, dict(data))
 
     def write(self, topic: str, data: bytes, log_time_ns: int,
-              publish_time_ns: int | None = None, sequence: int = 0) -> None:
+              publish_time_ns: int | None = None, sequence: int = 0, *,
+              flush: bool = True) -> None:
         """
         Add one CDR message on a registered topic.
 
         `log_time_ns` is the time it was logged, `publish_time_ns` the time it was sent
-        (default: the same) [ns since the epoch].
+        (default: the same) [ns since the epoch]. With `flush` false a full or due chunk
+        is left for the next `tick` (whose thread then compresses and writes it).
         """
         publish = log_time_ns if publish_time_ns is None else publish_time_ns
         with self._lock:
@@ -222,7 +224,8 @@ class LogWriter:
             self._guard(self._add, topic, data, log_time_ns, publish, sequence)
             if self._topics[topic].transient_local:
                 self._latched[topic] = (bytes(data), log_time_ns, publish)
-            self._maybe_flush()
+            if flush:
+                self._maybe_flush()
 
     def tick(self) -> None:
         """Finish the chunk in progress if its oldest message is `flush_period_s` old."""
