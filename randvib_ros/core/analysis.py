@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 import math
 import threading
 import warnings
@@ -268,6 +269,16 @@ class BareResponse:
     mean_square: float
     psd: np.ndarray
 
+    @cached_property
+    def _partial_fractions(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.transfer.pole_residue()
+
+    def psd_at(self, freq_hz: float, base_psd: PsdSpec) -> float:
+        """Its PSD at one frequency `freq_hz` [Hz] under `base_psd` [(m/s^2)^2/Hz]."""
+        h, poles, residues = self._partial_fractions        # H = h + sum r / (f - p)
+        value = h + (residues / (freq_hz - poles)).sum(axis=-1)
+        return float(squared_magnitude(value).sum() * base_psd(freq_hz))
+
 
 class PlacementCache:
     """
@@ -316,7 +327,9 @@ def _placement_key(placement: dict):
             return tuple(frozen(v) for v in value)
         return value
 
-    key = tuple(sorted((name, frozen(value)) for name, value in placement.items()))
+    key = tuple(sorted(placement.items()))
+    if any(isinstance(value, (list, tuple, np.ndarray)) for _, value in key):
+        key = tuple((name, frozen(value)) for name, value in key)
     try:
         hash(key)
     except TypeError:
@@ -468,7 +481,7 @@ def evaluate_component(model: ModalModel, psd: PsdSpec, *, freq_hz=None,
                       interface_mean_square=mount_square, bare_mean_square=bare.mean_square,
                       coupled_frequencies_hz=coupled.frequencies_hz)
     crossing_rate = math.sqrt(second_moment / mean_square) if mean_square > 0 else 0.0
-    bare_at_fc = float(squared_magnitude(bare.transfer([fc])).sum() * psd(fc))
+    bare_at_fc = bare.psd_at(fc, psd)
     coupled_freq = coupled.frequencies_hz
     if freq_hz is None:
         grid, input_psd, bare_psd = placements.freq_hz, placements.input_psd, bare.psd

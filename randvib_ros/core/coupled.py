@@ -126,8 +126,9 @@ def solve_coupled(structure_freq_hz: np.ndarray, mount_shapes: np.ndarray,
     """
     phi = np.asarray(mount_shapes, float)
     lam = np.asarray(structure_freq_hz, float) ** 2                   # Hz^2: 2 pi cancels
-    mass, fc = np.broadcast_arrays(np.asarray(component_mass, float),
-                                   np.asarray(component_freq_hz, float))
+    mass, fc = np.asarray(component_mass, float), np.asarray(component_freq_hz, float)
+    if mass.shape != fc.shape:
+        mass, fc = np.broadcast_arrays(mass, fc)
     root_m = np.sqrt(mass)[..., None]
     wc2 = (fc**2)[..., None]
     n = len(phi)

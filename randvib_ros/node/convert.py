@@ -27,7 +27,7 @@ from randvib_ros.node.settings import NodeSettings
 def float_array(values) -> array.array:
     """A float64[] field value from any array-like (fast path for the message setters)."""
     out = array.array('d')
-    out.frombytes(np.ascontiguousarray(values, dtype=np.float64).tobytes())
+    out.frombytes(memoryview(np.ascontiguousarray(values, dtype=np.float64)).cast('B'))
     return out
 
 
@@ -63,26 +63,33 @@ def request_to_kwargs(request: EvaluateComponent.Request, defaults: NodeSettings
     }
 
 
-def response_from_load(load: ComponentLoad) -> EvaluateComponent.Response:
-    """The service response for a successful evaluation: [g], [g^2/Hz], [Hz], [kg]."""
-    return EvaluateComponent.Response(
-        success=True,
-        message='',
-        sigma_g=float(accel_to_g(load.sigma)),
-        peak_g=float(accel_to_g(load.peak_3sigma)),
-        miles_sigma_g=float(accel_to_g(load.miles_sigma)),
-        miles_ratio=float(load.miles_ratio),
-        interface_sigma_g=float(accel_to_g(load.interface_sigma)),
-        bare_sigma_g=float(accel_to_g(load.bare_sigma)),
-        component_mass_used=float(load.case.component_mass),
-        mass_ratio_used=float(load.case.mass_ratio),
-        frequency_hz=float_array(load.freq_hz),
-        interface_psd=float_array(accel_psd_to_g2(load.interface_psd)),
-        component_psd=float_array(accel_psd_to_g2(load.component_psd)),
-        modes_used=uint_array(load.modes_used),
-        coupled_frequencies_hz=float_array(load.coupled_frequencies_hz),
-        warnings=list(load.warnings),
-    )
+def response_from_load(load: ComponentLoad, response: EvaluateComponent.Response | None = None
+                       ) -> EvaluateComponent.Response:
+    """
+    The service response for a successful evaluation: [g], [g^2/Hz], [Hz], [kg].
+
+    Fills `response` (a new, empty one by default). The arrays are assigned as
+    `array.array`, which the message setters keep as they are (the constructor would copy
+    them element by element).
+    """
+    out = EvaluateComponent.Response() if response is None else response
+    out.success = True
+    out.message = ''
+    out.sigma_g = float(accel_to_g(load.sigma))
+    out.peak_g = float(accel_to_g(load.peak_3sigma))
+    out.miles_sigma_g = float(accel_to_g(load.miles_sigma))
+    out.miles_ratio = float(load.miles_ratio)
+    out.interface_sigma_g = float(accel_to_g(load.interface_sigma))
+    out.bare_sigma_g = float(accel_to_g(load.bare_sigma))
+    out.component_mass_used = float(load.case.component_mass)
+    out.mass_ratio_used = float(load.case.mass_ratio)
+    out.frequency_hz = float_array(load.freq_hz)
+    out.interface_psd = float_array(accel_psd_to_g2(load.interface_psd))
+    out.component_psd = float_array(accel_psd_to_g2(load.component_psd))
+    out.modes_used = uint_array(load.modes_used)
+    out.coupled_frequencies_hz = float_array(load.coupled_frequencies_hz)
+    out.warnings = list(load.warnings)
+    return out
 
 
 def response_from_error(message: str) -> EvaluateComponent.Response:

@@ -293,7 +293,7 @@ class RandvibNode(Node):
         except RandvibError as exc:
             response = response_from_error(str(exc))
         else:
-            response = response_from_load(load)
+            response = response_from_load(load, response)
         self._recorder.evaluation(request, response, received_ns, time.time_ns())
         return response
 
