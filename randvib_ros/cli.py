@@ -25,7 +25,7 @@ from randvib_ros.core.errors import InputError, RandvibError
 from randvib_ros.core.modal import parse_mode_spec
 from randvib_ros.core.sweep import sweep_component
 from randvib_ros.core.units import DIRECTIONS, STANDARD_GRAVITY
-from randvib_ros.io.models import DEFAULT_MODEL, load_model
+from randvib_ros.io.models import DEFAULT_MODEL, cutoff_for_psd, load_model
 from randvib_ros.io.psd_files import DEFAULT_PSD, resolve_psd
 from randvib_ros.io.report import (
     curve_to_dict,
@@ -243,6 +243,12 @@ class ProgressBar:
         return True
 
 
+def _model_and_psd(args):
+    """The model and PSD of `--model` and `--psd` (FE models solved up to the PSD's cutoff)."""
+    psd = resolve_psd(args.psd, args.psd_unit)
+    return load_model(args.model, default_cutoff_hz=cutoff_for_psd(psd)), psd
+
+
 def run_modes(args) -> int:
     """Print the model's modes and effective masses."""
     model = load_model(args.model)
@@ -264,8 +270,7 @@ def run_modes(args) -> int:
 
 def run_evaluate(args) -> int:
     """Evaluate one component and print the result."""
-    model = load_model(args.model)
-    psd = resolve_psd(args.psd, args.psd_unit)
+    model, psd = _model_and_psd(args)
     fc = parse_float_list(args.fc, 'fc', log_range=False)
     if fc.size != 1:
         raise InputError(f'fc must be one frequency for evaluate, got {args.fc!r}')
@@ -311,8 +316,7 @@ def run_evaluate(args) -> int:
 
 def run_sweep(args) -> int:
     """Sweep f_c x mu and print sigma and the envelope."""
-    model = load_model(args.model)
-    psd = resolve_psd(args.psd, args.psd_unit)
+    model, psd = _model_and_psd(args)
     fc = parse_float_list(args.fc, 'fc')
     grid = sweep_component(model, psd, fc_hz=fc, progress=ProgressBar('sweep'),
                            **_many_masses(args), **_request(args))
@@ -331,8 +335,7 @@ def run_sweep(args) -> int:
 
 def run_envelope(args) -> int:
     """The mass-acceleration curve of a placement."""
-    model = load_model(args.model)
-    psd = resolve_psd(args.psd, args.psd_unit)
+    model, psd = _model_and_psd(args)
     curve = mass_acceleration_curve(model, psd, fc_bounds_hz=_fc_bounds(args, psd),
                                     **_many_masses(args), **_request(args))
     data = curve_to_dict(curve)
@@ -358,8 +361,7 @@ def run_envelope(args) -> int:
 
 def run_rank(args) -> int:
     """Every free node and direction by its envelope for one component mass."""
-    model = load_model(args.model)
-    psd = resolve_psd(args.psd, args.psd_unit)
+    model, psd = _model_and_psd(args)
     masses = _single_mass(args)
     rows = rank_mountings(model, psd, excitation=args.excitation or None,
                           fc_bounds_hz=_fc_bounds(args, psd), **masses, **_options(args))
@@ -375,8 +377,7 @@ def run_rank(args) -> int:
 
 def run_tune(args) -> int:
     """The f_c ranges to avoid and the f_c (stiffness) of least sigma for one component."""
-    model = load_model(args.model)
-    psd = resolve_psd(args.psd, args.psd_unit)
+    model, psd = _model_and_psd(args)
     allowable = None if args.allowable is None else args.allowable * STANDARD_GRAVITY
     tuning = tune_connection(model, psd, fc_bounds_hz=_fc_bounds(args, psd) or psd.band_hz,
                              allowable=allowable, **_single_mass(args), **_request(args))

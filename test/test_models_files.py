@@ -1,5 +1,6 @@
 """Native modal files and FE-matrix folders: round trips, the paper truss to 1e-9, the cache."""
 
+import argparse
 import json
 import os
 import time
@@ -7,10 +8,12 @@ import time
 import numpy as np
 import pytest
 
+from randvib_ros import cli
 from randvib_ros.core.analysis import evaluate_component
 from randvib_ros.core.psd import preset_psd
 from randvib_ros.io import fe_files, modal_file, models
 from randvib_ros.io.models import DEFAULT_CUTOFF_HZ, DEFAULT_MODEL, load_fe_model, load_model
+from randvib_ros.node.settings import settings_from_parameters
 from randvib_ros.validation import TABLE_1
 
 CASE = dict(node_id=8, direction='x', hard_mounted_frequency_hz=144.4, mass_ratio=0.001)
@@ -183,3 +186,20 @@ def test_cutoff_follows_the_psd_when_the_caller_passes_it(tmp_path):
                        'nx_rod_tipmass_sol103', 'pn_mwe_s-solution_1.op2')
     assert load_model(op2, cutoff_hz=cutoff).mode_count == 3
     assert load_model(DEFAULT_MODEL, cutoff_hz=cutoff).mode_count == 24
+
+
+def test_callers_that_know_their_psd_solve_up_to_its_cutoff(tmp_path):
+    fe_files.write_fe_model(load_fe_model(DEFAULT_MODEL), tmp_path / 'fe', 'npz')
+    source = str(tmp_path / 'fe')
+    cutoff = models.cutoff_for_psd(preset_psd('gevs-qual'))            # 3000 Hz
+    assert load_model(source, default_cutoff_hz=cutoff).mode_count == 24
+    assert load_model(source).mode_count == 12                         # 750 Hz
+    # a cutoff written in the source wins over the caller's default
+    assert load_model(source + '?cutoff_hz=400', default_cutoff_hz=cutoff).mode_count == 7
+    # the node's settings and the command line both pass their PSD's cutoff
+    settings = settings_from_parameters({'model': source, 'psd': 'gevs-qual'})
+    assert settings.model.mode_count == 24
+    assert settings_from_parameters({'model': source}).model.mode_count == 12
+    model, _ = cli._model_and_psd(argparse.Namespace(model=source, psd='gevs-qual',
+                                                     psd_unit='g2'))
+    assert model.mode_count == 24

@@ -6,8 +6,9 @@ A source is a string (the node's `model` parameter, the command's ``--model``):
 - ``builtin:paper_truss``: the paper's truss, assembled and solved in the package;
 - ``PATH.npz``: a native modal file (`randvib_ros.io.modal_file`);
 - ``FOLDER`` or ``FOLDER/model.json``: FE matrices (`randvib_ros.io.fe_files`), solved for
-  their fixed-base modes up to a cutoff (default `DEFAULT_CUTOFF_HZ`, 1.5 x the upper
-  frequency of the default PSD) or a mode count, whichever comes first; the result is
+  their fixed-base modes up to a cutoff (by default 1.5 x the upper frequency of the PSD
+  the caller analyses, `cutoff_for_psd`; `DEFAULT_CUTOFF_HZ` for the default PSD when it
+  names none) or a mode count, whichever comes first; the result is
   cached as a native modal file under `cache_dir()`, keyed by the input files' paths,
   sizes and modification times and the options, so that the next start-up only reads it;
 - ``PATH.op2``: NASTRAN SOL 103 results (`randvib_ros.io.op2`).
@@ -83,14 +84,16 @@ def load_fe_model(source: str) -> FeModel:
 
 
 @functools.lru_cache(maxsize=8)
-def load_model(source: str = DEFAULT_MODEL, **options) -> ModalModel:
+def load_model(source: str = DEFAULT_MODEL, *, default_cutoff_hz: float = DEFAULT_CUTOFF_HZ,
+               **options) -> ModalModel:
     """
     The fixed-base modal model of `source` (see the module docstring), once per process.
 
     Keyword options override those in the source string. A keyword `cutoff_hz` (or
     `max_modes`) applies only where modes are computed, an FE-matrix source, and is ignored
-    for the others, so that a caller can always pass ``cutoff_hz=cutoff_for_psd(psd)``;
-    options written in the source string must suit its kind.
+    for the others; options written in the source string must suit its kind.
+    `default_cutoff_hz` [Hz] is the cutoff where neither gives one: a caller that knows its
+    PSD passes ``cutoff_for_psd(psd)``.
     """
     if source.startswith(BUILTIN_PREFIX):
         return solve_modes(load_fe_model(source), source=source)
@@ -99,7 +102,7 @@ def load_model(source: str = DEFAULT_MODEL, **options) -> ModalModel:
     if not os.path.exists(path):
         raise ModelError(f'model file must exist, got no file or folder {path!r}')
     if fe_files.is_fe_source(path):
-        return _load_fe_modes(path, source, {**parsed, **extra})
+        return _load_fe_modes(path, source, {'cutoff_hz': default_cutoff_hz, **parsed, **extra})
     parsed.update({k: v for k, v in extra.items() if k not in ('cutoff_hz', 'max_modes')})
     suffix = os.path.splitext(path)[1].lower()
     if suffix == '.op2':
@@ -188,7 +191,6 @@ def extract_fe_model(path: str, source: str, options: dict) -> tuple[ModalModel,
 def _load_fe_modes(path: str, source: str, options: dict) -> ModalModel:
     _only(options, ('cutoff_hz', 'max_modes', 'nodes', 'cache'), path)
     use_cache = options.pop('cache', True)
-    options.setdefault('cutoff_hz', DEFAULT_CUTOFF_HZ)
     if not use_cache:
         return extract_fe_model(path, source, options)[0]
     cached = cache_path(path, _jsonable(options))

@@ -18,7 +18,7 @@ from randvib_ros.core.damping import DEFAULT_DAMPING_RATIO, as_damping
 from randvib_ros.core.errors import require
 from randvib_ros.core.modal import ModalModel, parse_mode_spec
 from randvib_ros.core.psd import PRESET_NAMES, PsdSpec
-from randvib_ros.io.models import DEFAULT_MODEL, load_model
+from randvib_ros.io.models import DEFAULT_MODEL, cutoff_for_psd, load_model
 from randvib_ros.io.psd_files import DEFAULT_PSD, resolve_psd
 
 DEFAULT_MAX_SWEEP_POINTS = 1_000_000
@@ -184,9 +184,9 @@ def settings_from_parameters(values: Mapping[str, object]) -> NodeSettings:
 
     """
     merged = {**PARAMETER_DEFAULTS, **values}
-    model = load_model(str(merged['model']))
     psd_spec = str(merged['psd'])
     psd = resolve_psd(psd_spec)
+    model = load_model(str(merged['model']), default_cutoff_hz=cutoff_for_psd(psd))
     damping_ratio = float(merged['damping_ratio'])
     as_damping(damping_ratio)
     modes = str(merged['modes']).strip()
