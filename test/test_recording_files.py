@@ -27,7 +27,7 @@ from randvib_ros.node.convert import (
     sweep_result_from_grid,
 )
 from randvib_ros.node.interfaces import definition_path, ensure_ament_prefix
-from randvib_ros.node.recorder import make_topic
+from randvib_ros.node.recorder import NodeRecorder, RecordingConfig, make_topic
 from randvib_ros.node.settings import settings_from_parameters
 from randvib_ros.recording.layout import (
     DEFINITION_DELIMITER,
@@ -271,6 +271,25 @@ def test_split_by_duration_into_a_rosbag2_folder(tmp_path, topics, messages):
     assert len(list(LogReader(folder).messages())) == 10
 
 
+def test_an_unforeseen_recording_fault_stops_only_the_recording(tmp_path, topics, messages):
+    reports = []
+    recorder = NodeRecorder(reports.append, EvaluateComponent, EVENTS)
+    recorder.start(RecordingConfig(str(tmp_path / 'run.mcap')), topics)
+    info = messages[0][1]
+    recorder.message(INFO, info, T0)
+    recorder.drain()                                   # as the executor does after a reply
+    recorder.message(SWEEPS, object(), T0 + 1)         # not a message: serialising fails
+    recorder.drain()                                   # must not raise into the executor
+    assert not recorder.active
+    assert len(reports) == 1 and 'recording stopped, the node keeps serving' in reports[0]
+    assert 'AttributeError' in reports[0]              # the cause, in its one line
+    recorder.message(INFO, info, T0 + 2)               # dropped, silently
+    recorder.stop()
+    with open(tmp_path / 'run.mcap', 'rb') as handle:
+        [(channel, message)] = [(c.topic, m) for _, c, m in make_reader(handle).iter_messages()]
+    assert channel == INFO and message.log_time == T0  # what came before stays readable
+
+
 def test_existing_file_and_unwritable_folder_raise(tmp_path, topics):
     path = tmp_path / 'a.mcap'
     LogWriter(path, topics).close()
@@ -290,7 +309,7 @@ def test_file_size_limit_stops_writing_and_keeps_the_file_readable(tmp_path):
         from rclpy.serialization import serialize_message
         from randvib_interfaces.msg import ModelInfo
         from randvib_ros.node.interfaces import ensure_ament_prefix
-        from randvib_ros.node.recorder import make_topic
+        from randvib_ros.node.recorder import NodeRecorder, RecordingConfig, make_topic
         from randvib_ros.recording.writer import LogWriter, RecordingError
         ensure_ament_prefix()
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)

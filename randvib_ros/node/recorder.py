@@ -17,6 +17,7 @@ the node keeps serving, and the file written so far stays readable.
 from __future__ import annotations
 
 import collections
+import contextlib
 from dataclasses import dataclass
 import itertools
 import json
@@ -330,6 +331,12 @@ class NodeRecorder:
             self._fail(exc)
             self._writer = None
             pending.clear()
+        except Exception as exc:        # any other fault stops the recording, never the node
+            self._fail(RecordingError(' '.join(f'{type(exc).__name__}: {exc}'.split())))
+            self._writer = None
+            pending.clear()
+            with contextlib.suppress(RecordingError):
+                writer.close()                     # the messages before it stay readable
         self.files = writer.files
 
     def _write_evaluation(self, writer, serialize, request, response, received_ns: int,
