@@ -52,11 +52,11 @@ class ModalTransfer:
 
     def __call__(self, freq_hz) -> np.ndarray:
         """Evaluate H at `freq_hz` (n,) [Hz]: shape (..., n) complex."""
-        f = np.asarray(freq_hz, dtype=float)
+        f = np.atleast_1d(np.asarray(freq_hz, dtype=float))
         shared = self.shared_modes()
         if shared is not None:
-            # One set of modes for the whole batch: 1 / D_j(f) once, one matrix product for
-            # the three numerator powers, the powers of f applied after the sum over modes.
+            # One set of modes for the whole batch: 1 / D_j(f) once, one matrix product per
+            # numerator power present, the powers of f applied after the sum over modes.
             fj, zeta = shared
             inverse = reciprocal((fj**2)[:, None] - f**2, (2 * zeta * fj)[:, None] * f)
             out = np.empty(self.constant.shape + f.shape, complex)
