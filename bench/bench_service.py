@@ -10,7 +10,8 @@ in turn (warm-up first), f_c varied per evaluate request, and reports p50/p99 of
 trip and the ratios. The response carries the default arrays (48 points per octave over the
 PSD band: 432 points for the 'paper' PSD, three float64 arrays). The same evaluations
 computed in this process by `evaluate_component` give the share of the round trip that is
-computation.
+computation, back to back and after `IDLE_S` of idle time each (as a request finds the CPU
+in a node); the node times its own evaluate callbacks (wall and thread CPU).
 
 Throughput: 1, 4 and 16 client processes, each with its own rclpy context, call the
 service back to back for a fixed time after a common start; evaluations per second as a
@@ -40,6 +41,8 @@ TRIGGER = '/bench/trigger'
 CANNED = '/bench/evaluate_canned'
 PLAIN_TRIGGER = '/bench_plain/trigger'
 REQUEST = dict(node_id=8, direction='x', mass_ratio=0.001)
+IDLE_S = 0.0005
+"""Idle time before each of the second set of in-process evaluations [s]."""
 
 
 def fc_values(count: int) -> list[float]:
@@ -70,11 +73,22 @@ def serve() -> int:
     from randvib_ros.core.analysis import RandvibWarning
     from randvib_ros.node.server import RandvibNode, node_executor
 
+    class TimedNode(RandvibNode):
+        """The node, timing its evaluate callbacks (wall and thread CPU [s])."""
+
+        times: list = []
+
+        def on_evaluate(self, request, response):
+            start, cpu = time.perf_counter(), time.thread_time()
+            out = super().on_evaluate(request, response)
+            self.times.append((time.perf_counter() - start, time.thread_time() - cpu))
+            return out
+
     warnings.simplefilter('ignore', RandvibWarning)
     rclpy.init()
     nodes, executor = [], None
     try:
-        node = RandvibNode()
+        node = TimedNode()
         canned = node.on_evaluate(EvaluateComponent.Request(hard_mounted_frequency=144.4,
                                                             **REQUEST), None)
         bench = Node('bench')
@@ -97,6 +111,10 @@ def serve() -> int:
         for n in nodes:
             n.destroy_node()
         rclpy.try_shutdown()
+        wall, cpu = zip(*TimedNode.times[1:]) if len(TimedNode.times) > 1 else ((0.0,), (0.0,))
+        print(json.dumps({'callback_p50_ms': 1e3 * percentile(wall, 50),
+                          'callback_cpu_p50_ms': 1e3 * percentile(cpu, 50),
+                          'callbacks': len(wall)}), flush=True)
     return 0
 
 
@@ -236,15 +254,18 @@ def core_rate(requests: int) -> dict:
 
     model, psd = load_model(), resolve_psd('paper')
     placements = PlacementCache(model, psd)            # as the node keeps one
-    times = []
+    times, after_idle = [], []
     with warnings.catch_warnings():
         warnings.simplefilter('ignore')
-        for fc in fc_values(requests):
+        for k, fc in enumerate(fc_values(2 * requests)):
+            if k >= requests:
+                time.sleep(IDLE_S)                     # the CPU idles, as between requests
             start = time.perf_counter()
             response_from_load(evaluate_component(model, psd, placements=placements,
                                                   hard_mounted_frequency_hz=fc, **REQUEST))
-            times.append(time.perf_counter() - start)
+            (times if k < requests else after_idle).append(time.perf_counter() - start)
     return {'core_p50_ms': 1e3 * percentile(times, 50),
+            'core_after_idle_p50_ms': 1e3 * percentile(after_idle, 50),
             'core_rate_per_s': len(times) / sum(times)}
 
 
@@ -332,6 +353,7 @@ def main() -> int:
             server.send_signal(signal.SIGINT)
         for server in servers:
             server.wait(timeout=30)
+    results['server'] = json.loads(servers[0].stdout.read().strip().splitlines()[-1])
     report(results)
     os.makedirs(os.path.dirname(args.output), exist_ok=True)
     with open(args.output, 'w') as handle:
@@ -361,7 +383,11 @@ def report(results: dict) -> None:
         print(f'  {label:55s} p50 {lat[f"{name}_over_{base}_p50"]:6.2f} x   '
               f'p99 {lat[f"{name}_over_{base}_p99"]:6.2f} x')
     print(f'  computation alone (evaluate_component + response, this process): p50 '
-          f'{core["core_p50_ms"]:.3f} ms')
+          f'{core["core_p50_ms"]:.3f} ms back to back, {core["core_after_idle_p50_ms"]:.3f} ms '
+          f'after {1e3 * IDLE_S:g} ms idle')
+    server = results['server']
+    print(f"  the node's evaluate callback: p50 {server['callback_p50_ms']:.3f} ms "
+          f"(thread CPU {server['callback_cpu_p50_ms']:.3f} ms, {server['callbacks']} calls)")
     print(f'throughput (core alone, one thread: {core["core_rate_per_s"]:.0f} evaluations/s):')
     for row in results['throughput']:
         print(f'  {row["clients"]:3d} clients  {row["per_s"]:8.1f} evaluations/s  '
