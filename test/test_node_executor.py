@@ -1,0 +1,56 @@
+"""The node's executor on real rclpy: chosen callbacks in the spinning thread, the rest pooled."""
+
+import threading
+
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from ros_support import TIMEOUT_S, ros_context
+from std_srvs.srv import Trigger
+
+from randvib_ros.node.executor import ServingExecutor
+
+CALLS = 3
+
+
+def test_inline_group_runs_in_the_spinning_thread_and_the_rest_on_the_pool():
+    seen: dict[str, set] = {'inline': set(), 'pooled': set()}
+    after = []
+
+    def answer(name):
+        def callback(request, response):
+            seen[name].add(threading.get_ident())
+            return Trigger.Response(success=True, message=name)
+        return callback
+
+    with ros_context() as context:
+        server = Node('executor_server', context=context)
+        inline = MutuallyExclusiveCallbackGroup()
+        server.create_service(Trigger, 'executor_test/inline', answer('inline'),
+                              callback_group=inline)
+        server.create_service(Trigger, 'executor_test/pooled', answer('pooled'))
+        executor = ServingExecutor([inline], 2, context=context,
+                                   after_inline=lambda: after.append(threading.get_ident()))
+        executor.add_node(server)
+        spinner = threading.Thread(target=executor.spin, daemon=True)
+        spinner.start()
+        client_node = Node('executor_client', context=context)
+        client_executor = SingleThreadedExecutor(context=context)
+        client_executor.add_node(client_node)
+        try:
+            for name in ('inline', 'pooled'):
+                client = client_node.create_client(Trigger, f'executor_test/{name}')
+                assert client.wait_for_service(timeout_sec=TIMEOUT_S)
+                for _ in range(CALLS):
+                    future = client.call_async(Trigger.Request())
+                    client_executor.spin_until_future_complete(future, timeout_sec=TIMEOUT_S)
+                    assert future.done() and future.result().message == name
+        finally:
+            executor.shutdown()
+            spinner.join(TIMEOUT_S)
+            client_executor.shutdown()
+            client_node.destroy_node()
+            server.destroy_node()
+    assert seen['inline'] == {spinner.ident}
+    assert seen['pooled'] and spinner.ident not in seen['pooled']
+    assert after == [spinner.ident] * CALLS          # after each inline callback, no other
