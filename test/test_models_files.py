@@ -203,3 +203,8 @@ def test_callers_that_know_their_psd_solve_up_to_its_cutoff(tmp_path):
     model, _ = cli._model_and_psd(argparse.Namespace(model=source, psd='gevs-qual',
                                                      psd_unit='g2'))
     assert model.mode_count == 24
+    # where no modes are computed the caller's PSD changes nothing: the same model, not a reload
+    op2 = os.path.join(os.path.dirname(__file__), '..', '..', 'shared', 'models',
+                       'nx_rod_tipmass_sol103', 'pn_mwe_s-solution_1.op2')
+    for other in (op2, DEFAULT_MODEL):
+        assert load_model(other, default_cutoff_hz=cutoff) is load_model(other)

@@ -96,8 +96,12 @@ def load_model(source: str = DEFAULT_MODEL, *, default_cutoff_hz: float = DEFAUL
     PSD passes ``cutoff_for_psd(psd)``.
     """
     if source.startswith(BUILTIN_PREFIX):
+        if default_cutoff_hz != DEFAULT_CUTOFF_HZ:         # unused: one model whatever the PSD
+            return load_model(source, **options)
         return solve_modes(load_fe_model(source), source=source)
     path, parsed = split_source(source)
+    if default_cutoff_hz != DEFAULT_CUTOFF_HZ and not fe_files.is_fe_source(path):
+        return load_model(source, **options)
     extra = _check_options(options)
     if not os.path.exists(path):
         raise ModelError(f'model file must exist, got no file or folder {path!r}')

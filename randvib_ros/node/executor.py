@@ -4,10 +4,10 @@ The node's executor: latency-critical callbacks in the spinning thread, the rest
 rclpy's `MultiThreadedExecutor` hands every callback to a worker thread and meanwhile
 rebuilds its wait set in Python, holding the GIL the callback needs: on two cores that cost
 each evaluation about 0.2 ms of CPU, and a trivial service's round trip took 0.83 ms instead
-of 0.45 ms. `ServingExecutor` runs the
-callbacks of the groups it is given (the evaluate service's) where it waits, as a
-`SingleThreadedExecutor` would, and every other callback (a sweep, its cancel requests,
-parameter services) on a thread pool, so evaluations are still answered while a sweep runs.
+of 0.45 ms. `ServingExecutor` runs the callbacks of the groups it is given (the evaluate
+service's) where it waits, as a `SingleThreadedExecutor` would, and every other callback (a
+sweep, its cancel requests, parameter services) on a thread pool, so evaluations are still
+answered while a sweep runs.
 """
 
 from __future__ import annotations

@@ -327,16 +327,14 @@ class NodeRecorder:
                                            flush=finish_chunks)
             if finish_chunks:
                 writer.tick()
-        except RecordingError as exc:
+        except Exception as exc:            # any fault stops the recording, never the node
+            if not isinstance(exc, RecordingError):     # the writer did not close the file
+                exc = RecordingError(' '.join(f'{type(exc).__name__}: {exc}'.split()))
+                with contextlib.suppress(Exception):
+                    writer.close()                 # the messages before it stay readable
             self._fail(exc)
             self._writer = None
             pending.clear()
-        except Exception as exc:        # any other fault stops the recording, never the node
-            self._fail(RecordingError(' '.join(f'{type(exc).__name__}: {exc}'.split())))
-            self._writer = None
-            pending.clear()
-            with contextlib.suppress(RecordingError):
-                writer.close()                     # the messages before it stay readable
         self.files = writer.files
 
     def _write_evaluation(self, writer, serialize, request, response, received_ns: int,
