@@ -17,7 +17,7 @@ setup(
         (f'share/{package_name}/config', glob('config/*.yaml')),
         (f'share/{package_name}/launch', glob('launch/*.yaml')),
     ],
-    install_requires=['numpy>=2.0', 'scipy>=1.13', 'matplotlib>=3.9'],
+    install_requires=['numpy>=2.0', 'scipy>=1.13', 'numba>=0.61', 'matplotlib>=3.9'],
     python_requires='>=3.11',
     zip_safe=True,
     maintainer='randvib_ros maintainers',

@@ -70,6 +70,7 @@ def headline(report: dict) -> None:
                                    hard_mounted_frequency_hz=f).sigma
                 for m, f in zip(masses[subset] / model.total_mass, fcs[subset])]
 
+    singles()                      # warm up: the compiled kernel loads on first use
     single, t_single = timed(singles)
     dof = int(np.flatnonzero((fe.dof_node_ids == 8) & (fe.dof_axes == 0))[0])
     direct_subset = subset[::5]

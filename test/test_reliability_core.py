@@ -99,11 +99,13 @@ def test_eigen_solver_failure_is_an_input_error():
 def test_results_that_overflow_are_refused_naming_the_inputs(truss, paper_psd, method):
     with pytest.raises(InputError, match=r'hard_mounted_frequency, component_mass and '
                                          r'damping_ratio must give finite results .*'
-                                         r'damping_ratio=\[1e-300\].*miles_sigma came out inf'):
+                                         r'damping_ratio=\[1e-300\].*(miles_sigma|mean_square) '
+                                         r'came out (inf|nan)'):
         evaluate(truss, paper_psd, hard_mounted_frequency_hz=144.4, mass_ratio=0.01,
                  damping=1e-300, method=method)
     with pytest.raises(InputError, match=r'fc_hz and mu must give finite results .* '
-                                         r'miles_sigma inf at fc_hz 144.4 Hz, mu 0.01'):
+                                         r'(miles_sigma|sigma) (inf|nan) at fc_hz 144.4 Hz, '
+                                         r'mu 0.01'):
         sweep_component(truss, paper_psd, fc_hz=[144.4], mu=[0.01], damping=1e-300,
                         method=method, **PLACE)
 

@@ -10,6 +10,7 @@ from randvib_ros.core.spectral import (
     ModalTransfer,
     integral_abs2,
     integrate_adaptive,
+    partial_fractions_value,
     spectral_moment,
 )
 
@@ -19,14 +20,19 @@ def sdof_transmissibility(fn, zeta):
                          np.array([zeta]))
 
 
+def real_system(numerators):
+    """Numerators (..., 3) of a real system: a and c real, b imaginary (H(-f) = conj H(f))."""
+    return numerators * np.array([1, 1j, 1])
+
+
 def draw_transfer(data, n_modes, zeta, freq_range, magnitude):
-    """A random modal transfer: n_modes in freq_range [Hz], coefficients up to magnitude."""
+    """A random real system's transfer: n_modes in freq_range [Hz], coefficients <= magnitude."""
     values = st.floats(-magnitude, magnitude, allow_nan=False)
     freq = np.sort(np.array(data.draw(st.lists(st.floats(*freq_range), min_size=n_modes,
                                                max_size=n_modes))))
     coeffs = np.array(data.draw(st.lists(values, min_size=3 * n_modes, max_size=3 * n_modes)))
     numerators = coeffs.reshape(n_modes, 3) * np.array([freq**2, freq, np.ones(n_modes)]).T
-    return ModalTransfer(np.array(complex(data.draw(values))), numerators + 0j, freq,
+    return ModalTransfer(np.array(complex(data.draw(values))), real_system(numerators), freq,
                          np.full(n_modes, zeta))
 
 
@@ -48,12 +54,12 @@ def test_white_noise_sdof_closed_form():
 
 def test_pole_residue_form_equals_modal_form():
     rng = np.random.default_rng(1)
-    transfer = ModalTransfer(np.array(0.3 + 0.1j), rng.normal(size=(5, 3)) + 0j,
+    transfer = ModalTransfer(np.array(0.3 + 0j), real_system(rng.normal(size=(5, 3))),
                              np.sort(rng.uniform(10, 400, 5)), rng.uniform(0.01, 0.2, 5))
-    h, poles, residues = transfer.pole_residue()
+    partial = transfer.pole_residue()
     f = np.linspace(1, 800, 97)
-    partial = h + (residues[:, None] / (f - poles[:, None])).sum(axis=0)
-    np.testing.assert_allclose(partial, transfer(f), rtol=1e-11)
+    values = [partial_fractions_value(partial, one) for one in f]
+    np.testing.assert_allclose(values, transfer(f), rtol=1e-11)
 
 
 @seed(20261213)
@@ -114,8 +120,8 @@ def test_batch_sharing_its_modes_equals_the_term_by_term_sum():
     n_modes = 6
     fj, zeta = np.sort(rng.uniform(10, 400, n_modes)), rng.uniform(0.01, 0.2, n_modes)
     shape = (2, 2, n_modes)
-    pair = ModalTransfer(rng.normal(size=shape[:2]) + 1j * rng.normal(size=shape[:2]),
-                         rng.normal(size=shape + (3,)) + 1j * rng.normal(size=shape + (3,)),
+    pair = ModalTransfer(rng.normal(size=shape[:2]) + 0j,
+                         real_system(rng.normal(size=shape + (3,))),
                          np.broadcast_to(fj, shape), np.broadcast_to(zeta, shape))
     parts = list(pair)
     assert len(parts) == 2 and pair.shared_modes() is not None

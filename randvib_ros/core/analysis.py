@@ -27,6 +27,7 @@ from randvib_ros.core.psd import PsdSpec
 from randvib_ros.core.receptance import ReceptanceTransfer
 from randvib_ros.core.spectral import (
     ModalTransfer,
+    partial_fractions_value,
     spectral_moment,
     spectral_moments,
     squared_magnitude,
@@ -275,8 +276,7 @@ class BareResponse:
 
     def psd_at(self, freq_hz: float, base_psd: PsdSpec) -> float:
         """Its PSD at one frequency `freq_hz` [Hz] under `base_psd` [(m/s^2)^2/Hz]."""
-        h, poles, residues = self._partial_fractions        # H = h + sum r / (f - p)
-        value = h + (residues / (freq_hz - poles)).sum(axis=-1)
+        value = partial_fractions_value(self._partial_fractions, freq_hz)
         return float(squared_magnitude(value).sum() * base_psd(freq_hz))
 
 

@@ -24,6 +24,7 @@ import numpy as np
 
 from randvib_ros.core.damping import Damping
 from randvib_ros.core.errors import InputError, show
+from randvib_ros.core.secular import solve_batch
 from randvib_ros.core.spectral import ModalTransfer
 
 METHODS = ('modal', 'paper', 'receptance')
@@ -117,10 +118,12 @@ def solve_coupled(structure_freq_hz: np.ndarray, mount_shapes: np.ndarray,
     relative to the base scaled by sqrt(m_c), the mass matrix is the identity and the
     stiffness is
 
-        [[Lambda + m_c w_c^2 phi phi^T, -sqrt(m_c) w_c^2 phi], [., w_c^2]],
+        diag(Lambda, 0) + w_c^2 u u^T,  u = (sqrt(m_c) phi, -1),
 
-    a standard symmetric eigenproblem that numpy solves for the whole batch at once. Back in
-    Eq. 12's coordinates, Psi_q = V_q, Psi_N+1 = V_s / sqrt(m_c) - phi^T V_q and
+    a diagonal-plus-rank-one matrix, solved by its secular equation
+    (`randvib_ros.core.secular`); the few matrices that would need deflation (a mode with no
+    motion at the mount, repeated structure frequencies) go to a dense symmetric solver.
+    Back in Eq. 12's coordinates, Psi_q = V_q, Psi_N+1 = V_s / sqrt(m_c) - phi^T V_q and
     L_j = -(V_q,j^T l R + sqrt(m_c) t V_s,j).
 
     """
@@ -129,25 +132,27 @@ def solve_coupled(structure_freq_hz: np.ndarray, mount_shapes: np.ndarray,
     mass, fc = np.asarray(component_mass, float), np.asarray(component_freq_hz, float)
     if mass.shape != fc.shape:
         mass, fc = np.broadcast_arrays(mass, fc)
+    shape, n = mass.shape, len(phi)
+    flat_mass, flat_fc = mass.reshape(-1), fc.reshape(-1)
+    # The secular solver's order: the component's pole 0 first, then the modes ascending.
+    order = np.argsort(lam)
+    diagonal = np.concatenate([[0.0], lam[order]])
+    z = np.empty((len(flat_mass), n + 1))
+    z[:, 0] = -1.0
+    z[:, 1:] = np.sqrt(flat_mass)[:, None] * phi[order]
+    projections = np.zeros((2 + participation.shape[1], n + 1))
+    projections[0, 0] = 1.0                                             # V_s
+    projections[1, 1:] = phi[order]                                     # phi^T V_q
+    projections[2:, 1:] = participation[order].T                        # (V_q^T l R)^T
+    eigenvalues, projected, solved = solve_batch(diagonal, z, flat_fc**2, projections)
+    if not solved.all():
+        rest = ~solved
+        eigenvalues[rest], projected[rest] = _dense_solution(
+            lam, phi, participation, flat_mass[rest], flat_fc[rest])
+    eigenvalues = eigenvalues.reshape(shape + (n + 1,))
+    projected = projected.reshape(shape + projected.shape[1:])
+    v_s, mount, forcing = projected[..., 0, :], projected[..., 1, :], projected[..., 2:, :]
     root_m = np.sqrt(mass)[..., None]
-    wc2 = (fc**2)[..., None]
-    n = len(phi)
-    # diag(Lambda, 0) + w_c^2 u u^T with u = (sqrt(m_c) phi, -1): a rank-one update
-    u = np.empty(mass.shape + (n + 1,))
-    u[..., :n] = root_m * phi
-    u[..., n] = -1.0
-    stiffness = wc2[..., None] * u[..., :, None] * u[..., None, :]
-    diagonal = np.arange(n)
-    stiffness[..., diagonal, diagonal] += lam
-    try:
-        eigenvalues, vectors = np.linalg.eigh(stiffness)
-    except np.linalg.LinAlgError:
-        raise InputError('hard_mounted_frequency and component_mass must give a coupled '
-                         'eigenproblem that converges in double precision, got f_c '
-                         f'{_span(fc)} Hz, m_c {_span(mass)} kg') from None
-    v_q, v_s = vectors[..., :n, :], vectors[..., n, :]
-    mount = phi @ v_q                                                   # (..., N+1)
-    forcing = participation.T @ v_q                                     # (V_q^T l R)^T
     rigid = np.asarray(rigid_motion, float)
     participation_l = -(forcing + rigid[:, None] * (root_m * v_s)[..., None, :])
     return CoupledModes(
@@ -157,6 +162,33 @@ def solve_coupled(structure_freq_hz: np.ndarray, mount_shapes: np.ndarray,
         delta_shapes=v_s / root_m - mount,
         rigid_motion=rigid,
     )
+
+
+def _dense_solution(lam: np.ndarray, phi: np.ndarray, participation: np.ndarray,
+                    mass: np.ndarray, fc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """
+    `solve_coupled`'s eigenvalues and projections by a dense eigen-solution of each matrix.
+
+    Returns eigenvalues [Hz^2] (P, N+1) and projections (V_s, phi^T V_q, V_q^T l R)
+    (P, 2 + n_inputs, N+1).
+    """
+    n = len(phi)
+    u = np.empty((len(mass), n + 1))
+    u[:, :n] = np.sqrt(mass)[:, None] * phi
+    u[:, n] = -1.0
+    stiffness = (fc**2)[:, None, None] * u[:, :, None] * u[:, None, :]
+    diagonal = np.arange(n)
+    stiffness[:, diagonal, diagonal] += lam
+    try:
+        eigenvalues, vectors = np.linalg.eigh(stiffness)
+    except np.linalg.LinAlgError:
+        raise InputError('hard_mounted_frequency and component_mass must give a coupled '
+                         'eigenproblem that converges in double precision, got f_c '
+                         f'{_span(fc)} Hz, m_c {_span(mass)} kg') from None
+    v_q = vectors[:, :n, :]
+    projected = np.concatenate([vectors[:, n:, :], (phi @ v_q)[:, None, :],
+                                participation.T @ v_q], axis=1)
+    return eigenvalues, projected
 
 
 def _span(values: np.ndarray) -> str:

@@ -120,23 +120,30 @@ class ModalTransfer:
 
     def pole_residue(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """
-        Partial fractions H(f) = h + sum_k r_k / (f - p_k): (h, poles, residues).
+        Partial fractions H(f) = h + sum_k [r_k / (f - p_k) - conj(r_k) / (f + conj(p_k))].
 
-        Each mode contributes the poles p = f_j (+-sqrt(1 - zeta^2) + i zeta), all in the upper
-        half plane, so that no pole of H or of conj(H) lies on the real axis. When the whole
-        batch shares its modes the poles come once, shape (2J,), for every row's residues.
+        Returns (h, p, r). Each mode contributes the pole p = f_j (sqrt(1 - zeta^2) + i zeta)
+        and its mirror image -conj(p), both in the upper half plane, so that no pole of H or
+        of conj(H) lies on the real axis; the mirror's residue -conj(r) follows from
+        H(-f) = conj(H(f)). When the whole batch shares its modes the poles come once, shape
+        (J,), for every row's residues.
         """
         a, b, c = (self.numerators[..., k] for k in range(3))
         fj, z = self.shared_modes() or (self.freq_hz, self.zeta)
         root = np.sqrt(1 - z**2)
-        p1 = fj * (root + 1j * z)
-        p2 = fj * (-root + 1j * z)
+        poles = fj * (root + 1j * z)
+        # (a + b f + c f^2) / D = -c + (alpha + beta f) / D, D = -(f - p)(f + conj p)
         alpha = a + c * fj**2
         beta = b + 2j * z * c * fj
-        r1 = -(alpha + beta * p1) / (p1 - p2)
-        r2 = -(alpha + beta * p2) / (p2 - p1)
-        constant = self.constant - c.sum(axis=-1)
-        return (constant, np.concatenate([p1, p2], axis=-1), np.concatenate([r1, r2], axis=-1))
+        residues = -(alpha + beta * poles) / (2 * fj * root)
+        return self.constant - c.sum(axis=-1), poles, residues
+
+
+def partial_fractions_value(partial, freq_hz: float) -> np.ndarray:
+    """H at one frequency `freq_hz` [Hz] from `ModalTransfer.pole_residue()`: (...,) complex."""
+    h, poles, residues = partial
+    return h + (residues / (freq_hz - poles)
+                - residues.conj() / (freq_hz + poles.conj())).sum(axis=-1)
 
 
 def _modal_sum(coeff: np.ndarray, inverse: np.ndarray) -> np.ndarray:
@@ -202,31 +209,63 @@ def _closed_form_moments(partial, f_lo: float, f_hi: float, orders) -> list[np.n
     """
     Integrals of f^order |H|^2 over [f_lo, f_hi] for H in partial fractions (h, p, r).
 
-    The logarithms and the Cauchy matrix 1 / (conj p_k - p_m) are formed once for all the
-    orders (and once for the whole batch when its poles are shared).
+    The logarithms and the Cauchy matrices are formed once for all the orders (and once for
+    the whole batch when its poles are shared).
+
+    Notes
+    -----
+    A partial-fraction sum h + sum_k [r_k / (f - p_k) + sign conj(r_k) / (f + conj p_k)] has
+    s(conj p_k) = sum_m A_km r_m + sign B_km conj(r_m), with A_km = 1 / (conj p_k - p_m) and
+    B_km = 1 / (conj p_k + conj p_m), and s(-p_k) = -sign conj(s(conj p_k)); so the double
+    sum of `integral_abs2` needs two J x J Cauchy matrices, not one 2J x 2J. H has
+    sign = -1 (H(-f) = conj H(f)); the G of `integral_f2_abs2` has residues r p and sign +1.
+
     """
     h, poles, residues = partial
+    mirror = -poles.conj()
     logs = np.log((f_hi - poles) / (f_lo - poles))
-    cauchy = 1.0 / (poles.conj()[..., :, None] - poles[..., None, :])
+    mirror_logs = np.log((f_hi - mirror) / (f_lo - mirror))
+    cauchy, mirror_cauchy = _cauchy_matrices(poles)
+    width = f_hi - f_lo
 
-    def abs2(h, residues):
-        s_at_conj = (cauchy @ residues[..., :, None])[..., 0]
-        r_logs = residues * logs
-        return (squared_magnitude(h) * (f_hi - f_lo) + 2 * (h.conj() * r_logs.sum(axis=-1)).real
-                + 2 * (r_logs * s_at_conj.conj()).sum(axis=-1).real)
+    def abs2(h, r, sign):
+        r_conj = r.conj()
+        s_at_conj = ((cauchy @ r[..., :, None])[..., 0]
+                     + sign * (mirror_cauchy @ r_conj[..., :, None])[..., 0])
+        r_logs, mirror_r_logs = r * logs, r_conj * mirror_logs
+        linear = (r_logs + sign * mirror_r_logs).sum(axis=-1)
+        double = (r_logs * s_at_conj.conj() - mirror_r_logs * s_at_conj).sum(axis=-1)
+        return squared_magnitude(h) * width + 2 * (h.conj() * linear).real + 2 * double.real
 
     out = []
     for order in orders:
         if order == 0:
-            out.append(abs2(h, residues))
+            out.append(abs2(h, residues, -1.0))
             continue
-        c = residues.sum(axis=-1)
+        # f H = h f + G, G = c + sum w / (f - pole) over both sets: f / (f - p) = 1 + p / (f - p)
+        c = residues.sum(axis=-1) - residues.conj().sum(axis=-1)
         weighted = residues * poles
         f_g = (c * (f_hi**2 - f_lo**2) / 2
-               + (weighted * ((f_hi - f_lo) + poles * logs)).sum(axis=-1))
+               + (weighted * (width + poles * logs)).sum(axis=-1)
+               + (weighted.conj() * (width + mirror * mirror_logs)).sum(axis=-1))
         out.append(squared_magnitude(h) * (f_hi**3 - f_lo**3) / 3 + 2 * (h.conj() * f_g).real
-                   + abs2(c, weighted))
+                   + abs2(c, weighted, 1.0))
     return out
+
+
+def _cauchy_matrices(poles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """1 / (conj p_k - p_m) and 1 / (conj p_k + conj p_m), (..., J, J), in real arithmetic."""
+    x, y = poles.real, poles.imag
+    y_sum = y[..., :, None] + y[..., None, :]
+    y_sum2 = y_sum * y_sum
+    out = []
+    for x_pair in (x[..., :, None] - x[..., None, :], x[..., :, None] + x[..., None, :]):
+        scale = x_pair * x_pair + y_sum2           # 1 / (a - i b) = (a + i b) / (a^2 + b^2)
+        matrix = np.empty(scale.shape, complex)
+        np.divide(x_pair, scale, out=matrix.real)
+        np.divide(y_sum, scale, out=matrix.imag)
+        out.append(matrix)
+    return out[0], out[1]
 
 
 def spectral_moment(transfer: ModalTransfer, psd: PsdSpec, order: int = 0) -> np.ndarray:

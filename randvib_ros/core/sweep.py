@@ -10,8 +10,11 @@ and a progress callback between chunks can cancel.
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+import os
 import warnings
 
 import numpy as np
@@ -31,7 +34,13 @@ from randvib_ros.core.receptance import component_mean_square, mount_receptance
 from randvib_ros.core.spectral import spectral_moment
 
 CHUNK_BYTES = 64 << 20
-"""Working memory a chunk of points may use [bytes]."""
+"""Working memory the chunks of points in flight may use together [bytes]."""
+
+WORKERS = os.cpu_count() or 1
+"""Threads evaluating chunks at once [-]."""
+
+MIN_POINTS_PER_WORKER = 64
+"""Fewest points worth a thread of their own [-]; smaller sweeps run in the caller's thread."""
 
 ENVELOPE_FC_RTOL = 1e-3
 """Relative accuracy of the f_c located for each envelope maximum [-]."""
@@ -112,39 +121,69 @@ def component_mean_squares(placement: Placement, psd: PsdSpec, component_mass, f
     fc = np.atleast_1d(np.asarray(fc_hz, float))
     out = np.empty(len(mass))
     structure = placement.structure
-    n_inputs = len(placement.rigid_motion)
-    light = mass == 0
-    receptance = placement.method == 'receptance' or light.any()
-    if receptance:
+    mount = None
+    if placement.method == 'receptance' or (mass == 0).any():
         zeta = placement.damping
         zeta_min = float(min(np.min(zeta.at(structure[0])), np.min(zeta.at(fc))))
         mount = mount_receptance(*structure, zeta, psd, zeta_min)
     if placement.method == 'receptance':
         per_point = 16 * 8 * len(mount.freq_hz)
     else:
-        poles = 2 * (len(structure[0]) + 1)
-        per_point = 16 * 4 * n_inputs * poles * poles
-    chunk = max(1, CHUNK_BYTES // per_point)
-    for start in range(0, len(mass), chunk):
-        part = slice(start, start + chunk)
-        m, f = mass[part], fc[part]
-        if placement.method == 'receptance':
-            out[part] = component_mean_square(mount, m, f, placement.damping)
-        else:
-            values = np.empty(len(m))
-            zero = m == 0
-            if zero.any():
-                values[zero] = component_mean_square(mount, m[zero], f[zero], placement.damping)
-            if (~zero).any():
-                coupled = solve_coupled(*structure, m[~zero], f[~zero])
-                component, _ = component_transfer(coupled, placement.damping, placement.method,
-                                                  f[~zero])
-                values[~zero] = spectral_moment(component, psd).sum(axis=-1)
-            out[part] = values
-        done = min(start + chunk, len(mass))
+        poles = len(structure[0]) + 1
+        per_point = 16 * 6 * len(placement.rigid_motion) * poles * poles
+    workers = max(1, min(WORKERS, len(mass) // MIN_POINTS_PER_WORKER))
+    chunk = max(1, min(CHUNK_BYTES // (per_point * workers), -(-len(mass) // workers)))
+    parts = [slice(start, start + chunk) for start in range(0, len(mass), chunk)]
+
+    def run(part: slice) -> None:
+        out[part] = _chunk_mean_squares(placement, psd, mount, mass[part], fc[part])
+
+    def report(part: slice) -> None:
+        done = min(part.stop, len(mass))
         if progress is not None and progress(done, len(mass)) is False:
             raise SweepCancelled(f'sweep cancelled after {done} of {len(mass)} points')
+
+    if workers == 1:
+        for part in parts:
+            run(part)
+            report(part)
+        return out
+    # numpy and LAPACK release the GIL, so chunks run on every core; at most `workers`
+    # chunks are in flight, which keeps the working memory within CHUNK_BYTES.
+    with ThreadPoolExecutor(workers) as pool:
+        pending = deque()
+        try:
+            for part in parts:
+                pending.append((part, pool.submit(run, part)))
+                if len(pending) >= workers:
+                    done_part, future = pending.popleft()
+                    future.result()
+                    report(done_part)
+            while pending:
+                done_part, future = pending.popleft()
+                future.result()
+                report(done_part)
+        finally:
+            for _, future in pending:
+                future.cancel()
     return out
+
+
+def _chunk_mean_squares(placement: Placement, psd: PsdSpec, mount, mass: np.ndarray,
+                        fc: np.ndarray) -> np.ndarray:
+    """`component_mean_squares` of one chunk [(m/s^2)^2]; `mount` is needed for zero masses."""
+    if placement.method == 'receptance':
+        return component_mean_square(mount, mass, fc, placement.damping)
+    values = np.empty(len(mass))
+    zero = mass == 0
+    if zero.any():
+        values[zero] = component_mean_square(mount, mass[zero], fc[zero], placement.damping)
+    if (~zero).any():
+        coupled = solve_coupled(*placement.structure, mass[~zero], fc[~zero])
+        component, _ = component_transfer(coupled, placement.damping, placement.method,
+                                          fc[~zero])
+        values[~zero] = spectral_moment(component, psd).sum(axis=-1)
+    return values
 
 
 def miles_sigmas(placement: Placement, psd: PsdSpec, fc_hz) -> np.ndarray:

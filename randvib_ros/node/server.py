@@ -59,6 +59,7 @@ from rclpy.service_introspection import ServiceIntrospectionState
 from randvib_ros import __version__
 from randvib_ros.core.analysis import RandvibWarning, evaluate_component
 from randvib_ros.core.errors import RandvibError
+from randvib_ros.core.secular import warm_up
 from randvib_ros.core.sweep import SweepCancelled, sweep_component
 from randvib_ros.node.convert import (
     goal_to_kwargs,
@@ -150,6 +151,7 @@ class RandvibNode(Node):
             super().destroy_node()
             raise
         self._recorder = None
+        warm_up()                               # the first request is answered at full speed
         self.add_on_set_parameters_callback(self.on_set_parameters)
         self.add_post_set_parameters_callback(self.on_parameters_set)
 
