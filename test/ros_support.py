@@ -29,7 +29,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from randvib_ros.node.server import latched_qos, node_executor
-from randvib_ros.node.tools import call_with_retry
+from randvib_ros.node.tools import RETRY_S, call_with_retry
 
 # Read by rcl when a context is initialised (not at import), inherited by child processes.
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
@@ -105,10 +105,21 @@ class Client:
                                EvaluateComponent.Request(**fields), timeout_s)
 
     def send_goal(self, feedback: list | None = None, **fields):
-        """Send a sweep goal; its accepted goal handle. Feedback messages go to `feedback`."""
+        """
+        Send a sweep goal; its accepted goal handle. Feedback messages go to `feedback`.
+
+        A goal whose answer is lost (see `call_with_retry`) is sent again, as a new goal.
+        """
         callback = None if feedback is None else (lambda m: feedback.append(m.feedback))
-        handle = self.wait(self.sweep.send_goal_async(Sweep.Goal(**fields),
-                                                      feedback_callback=callback))
+        deadline = time.monotonic() + TIMEOUT_S
+        while True:
+            future = self.sweep.send_goal_async(Sweep.Goal(**fields), feedback_callback=callback)
+            self.executor.spin_until_future_complete(
+                future, timeout_sec=max(0.0, min(RETRY_S, deadline - time.monotonic())))
+            if future.done():
+                break
+            assert time.monotonic() < deadline, f'no answer to the goal in {TIMEOUT_S} s'
+        handle = future.result()
         assert handle.accepted
         return handle
 

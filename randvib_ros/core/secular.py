@@ -37,8 +37,8 @@ def _root(d, z2, rho, k):
     n = len(d)
     last = k == n - 1
     if last:
-        origin = k
-        lo, hi = 0.0, rho * z2.sum()
+        origin = k                                      # the root is below d_k + rho |z|^2
+        lo, hi = 0.0, 2.0 * rho * z2.sum()
     else:
         gap = d[k + 1] - d[k]
         mid = 0.5 * gap
