@@ -2,10 +2,10 @@
 Sweeps over the component's hard-mounted frequency and mass, evaluated in batches.
 
 Every (f_c, m_c) point of a placement is independent, so points are evaluated many at once:
-the coupled eigenproblems of a chunk by one batched `numpy.linalg.eigh`, their exact integrals
-by one batched closed form, or, for the 'receptance' method, one array expression on a shared
-quadrature grid. Chunks are sized to a memory budget, so any sweep runs in bounded memory,
-and a progress callback between chunks can cancel.
+the coupled eigenproblems of a chunk by the compiled secular-equation solver, their exact
+integrals by one batched closed form, or, for the 'receptance' method, one array expression
+on a shared quadrature grid. Chunks are sized to a memory budget, so any sweep runs in
+bounded memory, run on every core, and a progress callback between chunks can cancel.
 """
 
 from __future__ import annotations
@@ -148,8 +148,8 @@ def component_mean_squares(placement: Placement, psd: PsdSpec, component_mass, f
             run(part)
             report(part)
         return out
-    # numpy and LAPACK release the GIL, so chunks run on every core; at most `workers`
-    # chunks are in flight, which keeps the working memory within CHUNK_BYTES.
+    # numpy and the compiled kernel release the GIL, so chunks run on every core; at most
+    # `workers` chunks are in flight, which keeps the working memory within CHUNK_BYTES.
     with ThreadPoolExecutor(workers) as pool:
         pending = deque()
         try:
