@@ -8,6 +8,7 @@ import sys
 import time
 
 from action_msgs.msg import GoalStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from mcap.reader import make_reader
 import numpy as np
 import pytest
@@ -319,10 +320,17 @@ def test_unwritable_log_folder_keeps_the_node_serving(tmp_path, context):
         client.wait_ready()
         for fc in (60.0, 70.0):
             assert client.call(**dict(CALLS[0], hard_mounted_frequency=fc)).success
+        # The fault happened at start-up; a monitor started later still sees it.
+        diagnostic = client.latest(DiagnosticArray, '/diagnostics', qos=10).status[0]
     finally:
         client.close()
     assert process.stop(signal.SIGINT) == 0, process.output()
     assert process.output().count('recording stopped, the node keeps serving') == 1
+    assert diagnostic.level == DiagnosticStatus.ERROR
+    assert diagnostic.name == 'randvib: recording'
+    assert diagnostic.hardware_id == '/nowrite/randvib'
+    assert diagnostic.message.startswith('recording stopped, the node keeps serving')
+    assert {v.key: v.value for v in diagnostic.values} == {'log_path': str(blocker / 'run.mcap')}
 
 
 def _limited(size: int):
@@ -339,12 +347,16 @@ def test_full_disk_mid_run_keeps_the_node_serving(tmp_path, context):
                              stdout=output, stderr=subprocess.STDOUT, env=child_env(), cwd=ROOT,
                              preexec_fn=_limited(48_000))
     client = Client(context, target='/full/randvib')
+    diagnostics = []
+    client.node.create_subscription(DiagnosticArray, '/diagnostics', diagnostics.append, 10)
     try:
         client.wait_ready()
         for k in range(12):
             assert client.call(**dict(CALLS[0], hard_mounted_frequency=60.0 + k)).success
             client.spin_for(0.15)
         assert client.call(**CALLS[0]).success                   # still serving after it
+        assert client.spin_until(lambda: any(
+            m.status[0].level == DiagnosticStatus.ERROR for m in diagnostics))
     finally:
         client.close()
         popen.send_signal(signal.SIGINT)
@@ -354,6 +366,8 @@ def test_full_disk_mid_run_keeps_the_node_serving(tmp_path, context):
     assert status == 0, text
     assert text.count('recording stopped, the node keeps serving') == 1
     assert 'File too large' in text
+    error = next(m.status[0] for m in diagnostics if m.status[0].level == DiagnosticStatus.ERROR)
+    assert 'File too large' in error.message
     assert log.stat().st_size <= 48_000
     calls = (logged_calls(log, 'full', unanswered_allowed=1)
              if LogReader(log).summary()[0].message_count else [])

@@ -37,6 +37,7 @@ import threading
 import time
 import warnings
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from randvib_interfaces.action import Sweep
 from randvib_interfaces.msg import ModelInfo, SweepResult
 from randvib_interfaces.srv import EvaluateComponent
@@ -89,6 +90,9 @@ FEEDBACK_PERIOD_S = 0.05
 REQUEST_QUEUE_DEPTH = 256
 """Evaluate requests the service holds while it computes. ROS's default of 10 silently drops
 the oldest requests, which then never get an answer, as soon as more than 10 clients wait."""
+
+DIAGNOSTICS_PERIOD_S = 1.0
+"""Interval at which the recording's state is republished on /diagnostics [s]."""
 
 SHUTDOWN_POLL_S = 0.2
 """How often the node checks that its context is still valid [s] (see `_wake_on_shutdown`)."""
@@ -167,8 +171,11 @@ class RandvibNode(Node):
             EvaluateComponent, '~/evaluate_component', self.on_evaluate,
             qos_profile=service_qos(), callback_group=self.evaluate_group)
         self._model_info = None
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self._recording_status: tuple[bytes, str] | None = None
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_recording_status)
         self._recorder = NodeRecorder(
-            self.get_logger().error, EvaluateComponent,
+            self._report_recording_fault, EvaluateComponent,
             service_event_topic(self._evaluate_srv.service_name))
         self._apply_recording(None)
         self._apply_introspection()
@@ -251,13 +258,47 @@ class RandvibNode(Node):
             if before is not None:
                 self._recorder.stop()
                 self.get_logger().info(f'recording to {before.path} stopped')
+                self._set_recording_status(None)
             return
         initial = []
         if self._model_info is not None:
             initial.append((self._model_info_pub.topic_name, self._model_info, time.time_ns()))
         self._recorder.start(config, self._log_topics(), initial=initial,
                              metadata=self._metadata())
-        self.get_logger().info(f'recording to {config.path}')
+        if self._recorder.active:
+            self.get_logger().info(f'recording to {config.path}')
+            self._set_recording_status(DiagnosticStatus.OK, f'recording to {config.path}')
+
+    def _report_recording_fault(self, text: str) -> None:
+        """A recording fault: on the node's log and as an ERROR on /diagnostics."""
+        self.get_logger().error(text)
+        self._set_recording_status(DiagnosticStatus.ERROR, text)
+
+    def _set_recording_status(self, level: bytes | None, text: str = '') -> None:
+        self._recording_status = None if level is None else (level, text)
+        self._publish_recording_status()
+
+    def _publish_recording_status(self) -> None:
+        """
+        The recording's state as diagnostic_msgs/DiagnosticArray on /diagnostics.
+
+        Published on every change and every `DIAGNOSTICS_PERIOD_S`, as diagnostic_updater
+        does, so that a monitor started later still sees a fault.
+        """
+        if self._recording_status is None:
+            return
+        level, text = self._recording_status
+        config = self._recorder.config
+        status = DiagnosticStatus(
+            level=level, name=f'{self.get_name()}: recording', message=text,
+            hardware_id=self.get_fully_qualified_name(),
+            values=[KeyValue(key='log_path', value=str(config.path) if config else '')])
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        try:
+            self._diagnostics_pub.publish(array)
+        except _rclpy.RCLError:
+            pass                        # shutting down: the log line is all that can go out
 
     def _apply_introspection(self) -> None:
         """Publish (or not) the evaluate service's events, as `service_introspection` says."""
