@@ -39,11 +39,13 @@ def defaults():
 def test_defaults_are_the_design_defaults(defaults):
     assert defaults.values() == {'model': 'builtin:paper_truss', 'psd': 'paper',
                                  'damping_ratio': 0.05, 'modes': 'all', 'method': 'modal',
-                                 'max_sweep_points': 1_000_000, 'log_path': '',
+                                 'max_sweep_points': 1_000_000,
+                                 'max_sweep_memory': 1 << 30, 'log_path': '',
                                  'log_max_size': 0, 'log_max_duration': 0.0,
                                  'service_introspection': 'off'}
     assert [p.name for p in PARAMETERS] == ['model', 'psd', 'damping_ratio', 'modes', 'method',
-                                            'max_sweep_points', 'log_path', 'log_max_size',
+                                            'max_sweep_points', 'max_sweep_memory',
+                                            'log_path', 'log_max_size',
                                             'log_max_duration', 'service_introspection']
     assert all('[' in p.description for p in PARAMETERS if not isinstance(p.default, str))
     assert defaults.model.source == 'builtin:paper_truss'

@@ -74,6 +74,32 @@ def test_sweep_limit_is_a_validated_parameter(graph):
             .successful
 
 
+def test_sweep_over_the_memory_limit_is_refused_at_once(graph):
+    node, client = graph
+    refused = node.set_parameters([Parameter('max_sweep_memory', value=1000)])[0]
+    assert not refused.successful and 'max_sweep_memory out of range' in refused.reason
+    limit = 80 << 20                                       # 64 MiB of chunks + 16 MiB
+    try:
+        assert node.set_parameters([Parameter('max_sweep_memory', value=limit)])[0].successful
+        n_fc, n_mu = 1000, 300                             # 300 000 points: 24 MB of grid
+        feedback = []
+        handle = client.send_goal(feedback, node_id=8, direction='x', fc_hz=[100.0] * n_fc,
+                                  mu=[0.01] * n_mu)
+        answer = client.wait(handle.get_result_async())
+        assert answer.status == GoalStatus.STATUS_ABORTED
+        need = (64 << 20) + 80 * n_fc * n_mu
+        assert answer.result.message == (f'sweep must need at most {limit} B of memory '
+                                         f"(max_sweep_memory), got '{need} B for "
+                                         f"{n_fc * n_mu} points'")
+        assert feedback == []
+        # A grid within the limit runs.
+        handle = client.send_goal(node_id=8, direction='x', fc_hz=[100.0, 150.0], mu=[0.01])
+        assert client.wait(handle.get_result_async()).status == GoalStatus.STATUS_SUCCEEDED
+    finally:
+        assert node.set_parameters([Parameter('max_sweep_memory', value=1 << 30)])[0] \
+            .successful
+
+
 HOSTILE_STRINGS = [
     '{root}/probe.csv', '{root}/probe.npz', '{root}', '{root}/new_file', '../../etc/passwd',
     '/etc/passwd', 'file://{root}/probe.csv', '__import__("os").system("touch {root}/pwned")',

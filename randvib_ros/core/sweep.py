@@ -39,6 +39,10 @@ CHUNK_BYTES = 64 << 20
 WORKERS = os.cpu_count() or 1
 """Threads evaluating chunks at once [-]."""
 
+GRID_BYTES_PER_POINT = 80
+"""Memory a sweep's grid takes beyond its chunks [bytes per point]: masses, frequencies, mean
+squares, sigma, Miles' estimate, and their copies in the result message."""
+
 MIN_POINTS_PER_WORKER = 64
 """Fewest points worth a thread of their own [-]; smaller sweeps run in the caller's thread."""
 
@@ -265,11 +269,16 @@ def refine_maxima(sigma_of: Callable, component_mass: np.ndarray, fc_grid: np.nd
     return best_sigma, best_fc
 
 
+def sweep_memory_bytes(points: int) -> int:
+    """Working memory a sweep of `points` grid points needs, at most [bytes]."""
+    return CHUNK_BYTES + GRID_BYTES_PER_POINT * int(points)
+
+
 def sweep_component(model: ModalModel, psd: PsdSpec, *, fc_hz: Sequence[float],
                     mu: Sequence[float] | None = None,
                     component_mass: Sequence[float] | None = None,
                     progress: Progress | None = None, max_points: int | None = None,
-                    **placement) -> SweepGrid:
+                    max_memory_bytes: int | None = None, **placement) -> SweepGrid:
     """
     Evaluate every (f_c, mu) pair of a grid, and each mass's envelope over f_c.
 
@@ -286,14 +295,21 @@ def sweep_component(model: ModalModel, psd: PsdSpec, *, fc_hz: Sequence[float],
     max_points : int, optional
         Largest grid accepted (f_c count x mass count); a larger one is refused before any
         work, with the limit in the message.
+    max_memory_bytes : int, optional
+        Most working memory a sweep may need (`sweep_memory_bytes`) [bytes]; a grid that
+        needs more is refused the same way.
     **placement
         node_id, direction, excitation, damping, modes, method.
 
     """
+    n_fc, n_mu = np.size(fc_hz), np.size(mu if mu is not None else component_mass)
     if max_points is not None:
-        n_fc, n_mu = np.size(fc_hz), np.size(mu if mu is not None else component_mass)
         require(n_fc * n_mu <= max_points, 'sweep', f'have at most {max_points} points '
                 '(fc_hz x mu)', f'{n_fc * n_mu} ({n_fc} x {n_mu})')
+    if max_memory_bytes is not None:
+        need = sweep_memory_bytes(n_fc * n_mu)
+        require(need <= max_memory_bytes, 'sweep', f'need at most {max_memory_bytes} B of '
+                'memory (max_sweep_memory)', f'{need} B for {n_fc * n_mu} points')
     where = resolve_placement(model, psd, **placement)
     if (mu is None) == (component_mass is None):
         raise InputError('mu or component_mass must be given, exactly one of the two, got '

@@ -106,6 +106,7 @@ def goal_to_kwargs(goal: Sweep.Goal, defaults: NodeSettings) -> dict:
         'direction': goal.direction,
         'excitation': goal.excitation_direction,
         'max_points': defaults.max_sweep_points,
+        'max_memory_bytes': defaults.max_sweep_memory,
         **_overrides(goal.damping_ratio, goal.modes, goal.method, defaults),
     }
 

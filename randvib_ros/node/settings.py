@@ -18,6 +18,7 @@ from randvib_ros.core.damping import DEFAULT_DAMPING_RATIO, as_damping
 from randvib_ros.core.errors import require
 from randvib_ros.core.modal import ModalModel, parse_mode_spec
 from randvib_ros.core.psd import PRESET_NAMES, PsdSpec
+from randvib_ros.core.sweep import CHUNK_BYTES
 from randvib_ros.io.models import DEFAULT_MODEL, cutoff_for_psd, load_model
 from randvib_ros.io.psd_files import DEFAULT_PSD, resolve_psd
 
@@ -27,6 +28,12 @@ DEFAULT_MAX_SWEEP_POINTS = 1_000_000
 MAX_SWEEP_POINTS_LIMIT = 10_000_000
 """Highest value `max_sweep_points` accepts [points]: a grid's own arrays take about 50 bytes a
 point (0.5 GB here); the evaluation itself runs in bounded chunks."""
+
+DEFAULT_MAX_SWEEP_MEMORY = 1 << 30
+"""Default memory limit of a sweep goal [B]: above what `max_sweep_points` allows at most."""
+
+MAX_SWEEP_MEMORY_LIMIT = 1 << 40
+"""Highest value `max_sweep_memory` accepts [B]."""
 
 INTROSPECTION_STATES = ('off', 'metadata', 'contents')
 """Values of the `service_introspection` parameter."""
@@ -87,6 +94,11 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   'largest sweep grid (fc_hz x mu) a goal may ask for; larger ones are refused '
                   'up front [-]',
                   f'an integer from 1 to {MAX_SWEEP_POINTS_LIMIT}', (1, MAX_SWEEP_POINTS_LIMIT)),
+    ParameterSpec('max_sweep_memory', DEFAULT_MAX_SWEEP_MEMORY,
+                  'most working memory a sweep goal may need (64 MiB of chunks plus 80 B a '
+                  'point); goals that need more are refused up front [B]',
+                  f'an integer from {CHUNK_BYTES} to {MAX_SWEEP_MEMORY_LIMIT}',
+                  (CHUNK_BYTES, MAX_SWEEP_MEMORY_LIMIT)),
     ParameterSpec('log_path', '',
                   "MCAP log of every evaluate request and response, sweep result and model "
                   "info: a '.mcap' file, or a folder of numbered files (rosbag2 layout); "
@@ -134,6 +146,8 @@ class NodeSettings:
         Default coupled method.
     max_sweep_points : int
         Largest sweep grid accepted [points].
+    max_sweep_memory : int
+        Most working memory a sweep may need [B].
     log_path : str
         MCAP log file or folder; empty = no recording.
     log_max_size : int
@@ -153,6 +167,7 @@ class NodeSettings:
     modes: str
     method: str
     max_sweep_points: int = DEFAULT_MAX_SWEEP_POINTS
+    max_sweep_memory: int = DEFAULT_MAX_SWEEP_MEMORY
     log_path: str = ''
     log_max_size: int = 0
     log_max_duration: float = 0.0
@@ -168,6 +183,7 @@ class NodeSettings:
         return {'model': self.model.source, 'psd': self.psd_spec,
                 'damping_ratio': self.damping_ratio, 'modes': self.modes,
                 'method': self.method, 'max_sweep_points': self.max_sweep_points,
+                'max_sweep_memory': self.max_sweep_memory,
                 'log_path': self.log_path, 'log_max_size': self.log_max_size,
                 'log_max_duration': self.log_max_duration,
                 'service_introspection': self.service_introspection}
@@ -200,6 +216,10 @@ def settings_from_parameters(values: Mapping[str, object]) -> NodeSettings:
     limit = merged['max_sweep_points']
     require(isinstance(limit, int) and 1 <= limit <= MAX_SWEEP_POINTS_LIMIT, 'max_sweep_points',
             f'be an integer from 1 to {MAX_SWEEP_POINTS_LIMIT}', limit)
+    memory = merged['max_sweep_memory']
+    require(isinstance(memory, int) and CHUNK_BYTES <= memory <= MAX_SWEEP_MEMORY_LIMIT,
+            'max_sweep_memory', f'be an integer from {CHUNK_BYTES} to {MAX_SWEEP_MEMORY_LIMIT} '
+            '[B]', memory)
     log_path = str(merged['log_path']).strip()
     log_max_size = merged['log_max_size']
     require(isinstance(log_max_size, int) and 0 <= log_max_size <= MAX_LOG_SIZE,
@@ -212,6 +232,7 @@ def settings_from_parameters(values: Mapping[str, object]) -> NodeSettings:
             f'be one of {", ".join(INTROSPECTION_STATES)}', introspection)
     return NodeSettings(model=model, psd=psd, psd_spec=psd_spec, damping_ratio=damping_ratio,
                         modes=modes or 'all', method=method, max_sweep_points=int(limit),
+                        max_sweep_memory=int(memory),
                         log_path=log_path, log_max_size=int(log_max_size),
                         log_max_duration=float(log_max_duration),
                         service_introspection=introspection)
