@@ -3,6 +3,7 @@
 import time
 
 from action_msgs.msg import GoalStatus
+from conftest import SHARED_OP2
 import pytest
 from randvib_interfaces.action import Sweep
 from randvib_interfaces.msg import ModelInfo, SweepResult
@@ -14,7 +15,9 @@ from ros_support import Client, ros_context, spinning
 from randvib_ros.core.analysis import evaluate_component
 from randvib_ros.core.errors import RandvibError
 from randvib_ros.core.sweep import sweep_component
+from randvib_ros.io.fe_files import write_fe_model
 from randvib_ros.io.modal_file import write_modal_file
+from randvib_ros.io.models import DEFAULT_MODEL, cutoff_for_psd, load_fe_model, load_model
 from randvib_ros.io.psd_files import resolve_psd
 from randvib_ros.node.convert import goal_to_kwargs, response_from_load
 from randvib_ros.node.server import RandvibNode
@@ -134,6 +137,30 @@ def test_model_change_reloads_and_republishes(restore, graph, truss, tmp_path):
     assert info.source == path and info.mode_count == 24
     response = client.call(**REQUEST)
     assert response.success and response.sigma_g > 0
+
+
+@pytest.mark.parametrize('kind', ['nastran op2', 'fe matrices'])
+def test_the_node_serves_real_structures(restore, graph, tmp_path, kind):
+    # The node takes a NASTRAN SOL 103 run or FE matrices through its model parameter and
+    # answers as the core does on the same model (solved up to 1.5x the PSD's band).
+    node, client = graph
+    if kind == 'nastran op2':
+        source, request = SHARED_OP2, dict(node_id=7, direction='y', mass_ratio=0.05,
+                                           hard_mounted_frequency=95.0)
+    else:
+        write_fe_model(load_fe_model(DEFAULT_MODEL), tmp_path / 'fe', 'mtx')
+        source, request = str(tmp_path / 'fe'), REQUEST
+    assert node.set_parameters([Parameter('model', value=source)])[0].successful
+    model = load_model(source, default_cutoff_hz=cutoff_for_psd(node.settings.psd))
+    response = client.call(**request)
+    assert response.success, response.message
+    core = evaluate_component(model, node.settings.psd, node_id=request['node_id'],
+                              direction=request['direction'],
+                              hard_mounted_frequency_hz=request['hard_mounted_frequency'],
+                              mass_ratio=request['mass_ratio'])
+    assert response.sigma_g == pytest.approx(core.sigma / 9.80665, rel=1e-12)
+    info = client.latest(ModelInfo, '/inproc/randvib/model_info')
+    assert info.source == source and info.mode_count == model.mode_count
 
 
 def test_model_info_is_latched(graph, truss):
