@@ -337,7 +337,8 @@ def run_envelope(args) -> int:
     """The mass-acceleration curve of a placement."""
     model, psd = _model_and_psd(args)
     curve = mass_acceleration_curve(model, psd, fc_bounds_hz=_fc_bounds(args, psd),
-                                    **_many_masses(args), **_request(args))
+                                    progress=ProgressBar('envelope'), **_many_masses(args),
+                                    **_request(args))
     data = curve_to_dict(curve)
     if args.csv:
         with open(args.csv, 'w') as handle:
@@ -364,7 +365,8 @@ def run_rank(args) -> int:
     model, psd = _model_and_psd(args)
     masses = _single_mass(args)
     rows = rank_mountings(model, psd, excitation=args.excitation or None,
-                          fc_bounds_hz=_fc_bounds(args, psd), **masses, **_options(args))
+                          fc_bounds_hz=_fc_bounds(args, psd), progress=ProgressBar('rank'),
+                          **masses, **_options(args))
     data = rank_to_dict(rows)
     if _emit(args, data, lambda plots: plots.plot_rank(rows, args.plot)):
         return 0

@@ -88,9 +88,9 @@ def table_1_rows(model) -> list[dict]:
     for mode, freq, pct_x, pct_y in TABLE_1:
         k = mode - 1
         got = (float(model.frequencies_hz[k]), float(percent[k, 0]), float(percent[k, 1]))
-        ok = (abs(got[0] / freq - 1) <= FREQUENCY_TOLERANCE
-              and abs(got[1] - pct_x) <= PERCENT_TOLERANCE
-              and abs(got[2] - pct_y) <= PERCENT_TOLERANCE)
+        ok = bool(abs(got[0] / freq - 1) <= FREQUENCY_TOLERANCE
+                  and abs(got[1] - pct_x) <= PERCENT_TOLERANCE
+                  and abs(got[2] - pct_y) <= PERCENT_TOLERANCE)
         rows.append({'mode': mode, 'paper': (freq, pct_x, pct_y), 'computed': got, 'ok': ok})
     return rows
 
@@ -110,8 +110,8 @@ def table_3_4_rows(model, psd) -> list[dict]:
                                               **request).sigma)
         modal = accel_to_g(evaluate_component(model, psd, **request).sigma)
         misprint = (name, fc, mu) in MISPRINTED_ROWS
-        ok = misprint or (abs(paper / present - 1) <= PRESENT_TOLERANCE
-                          and abs(modal / nastran - 1) <= NASTRAN_TOLERANCE)
+        ok = bool(misprint or (abs(paper / present - 1) <= PRESENT_TOLERANCE
+                               and abs(modal / nastran - 1) <= NASTRAN_TOLERANCE))
         rows.append({'case': name, 'fc_hz': fc, 'mu': mu, 'nastran_g': nastran,
                      'present_g': present, 'paper_method_g': paper, 'modal_method_g': modal,
                      'misprint': misprint, 'ok': ok})
@@ -144,9 +144,9 @@ def direct_frf_rows(source: str, psd) -> list[dict]:
                                         parse_excitation(case.excitation, axis, model.axes)[0],
                                         Damping.constant(0.05))
             direct = np.sqrt(reference.mean_squares(psd)[0])
-            ok = (abs(modal / direct - 1) <= DIRECT_TOLERANCE
-                  and (abs(paper / direct - 1) <= 0.01
-                       or abs(accel_to_g(paper - direct)) <= 0.01))
+            ok = bool(abs(modal / direct - 1) <= DIRECT_TOLERANCE
+                      and (abs(paper / direct - 1) <= 0.01
+                           or abs(accel_to_g(paper - direct)) <= 0.01))
             rows.append({'case': case.name, 'fc_hz': fc, 'mu': mu,
                          'direct_g': accel_to_g(direct), 'modal_g': accel_to_g(modal),
                          'paper_g': accel_to_g(paper), 'ok': ok})

@@ -92,6 +92,104 @@ def test_validate_passes():
     assert result.stdout.strip().endswith('all checks pass')
 
 
+@pytest.mark.parametrize('command, label, total', [
+    (['sweep', '--node', '8', '--fc', '20:500:40', '--mu', '0.001,0.01'], 'sweep', 80),
+    (['envelope', '--node', '8', '--mu', '0.001,0.01'], 'envelope', None),
+    (['rank', '--mu', '0.01'], 'rank', 24),
+])
+def test_long_commands_show_a_progress_bar_on_a_terminal(command, label, total):
+    import os
+    import pty
+
+    leader, follower = pty.openpty()
+    try:
+        result = subprocess.run([*RANDVIB, *command], stdout=subprocess.PIPE,
+                                stderr=follower, timeout=120)
+        os.close(follower)
+        follower = None
+        shown = b''
+        while chunk := _read(leader):
+            shown += chunk
+    finally:
+        if follower is not None:
+            os.close(follower)
+        os.close(leader)
+    assert result.returncode == 0
+    last = [line for line in shown.decode().replace('\r', '\n').split('\n') if line][-1]
+    done, of = last.rsplit(' ', 1)[1].split('/')
+    assert last.startswith(f'{label} [{"#" * 30}]') and done == of
+    assert total is None or int(of) == total
+    # Not a terminal: no bar.
+    assert run(*command).stderr == ''
+
+
+def _read(fd) -> bytes:
+    import os
+
+    try:
+        return os.read(fd, 4096)
+    except OSError:                                   # EIO once the follower side is closed
+        return b''
+
+
+def test_validate_json():
+    data = json.loads(run('validate', '--json').stdout)
+    assert data['ok'] is True
+    assert len(data['table_1']) == 9 and len(data['direct_frf']) == 12
+    assert all(row['ok'] for row in data['table_1'] + data['tables_3_4'] + data['direct_frf'])
+    case_a = data['direct_frf'][0]
+    assert case_a['modal_g'] == pytest.approx(case_a['direct_g'], rel=1e-6)
+
+
+def _sigma(*args):
+    return json.loads(run('evaluate', '--node', '8', '--fc', '144.4', '--mu', '0.001', *args,
+                          '--json').stdout)
+
+
+def _core(**kwargs):
+    from randvib_ros.core.analysis import evaluate_component
+    from randvib_ros.io.models import load_model
+    from randvib_ros.io.psd_files import resolve_psd
+
+    psd = resolve_psd(kwargs.pop('psd', 'paper'))
+    load = evaluate_component(load_model('builtin:paper_truss'), psd, node_id=8,
+                              hard_mounted_frequency_hz=144.4, mass_ratio=0.001,
+                              **{'direction': 'x', **kwargs})
+    return load.sigma / 9.80665, load.modes_used
+
+
+@pytest.mark.parametrize('args, expected', [
+    (['--damping', '0.02'], dict(damping=0.02)),
+    (['--modes', 'auto'], dict(modes='auto')),
+    (['--excitation', '0.6,0.8,0'], dict(excitation='0.6,0.8,0')),
+    (['--excitation', 'xyz'], dict(excitation='xyz')),
+    (['--direction', 'y', '--excitation', 'x'], dict(direction='y', excitation='x')),
+    (['--psd', '20:0.01,80:0.04,350:0.04,2000:0.007'],
+     dict(psd='20:0.01,80:0.04,350:0.04,2000:0.007')),
+])
+def test_design_options_give_the_core_answer(args, expected):
+    data = _sigma(*args)
+    sigma, modes_used = _core(**expected)
+    assert data['sigma_g'] == pytest.approx(sigma, rel=1e-12)
+    assert data['modes_used'] == list(modes_used)
+
+
+def test_psd_from_a_csv_file_equals_the_same_breakpoints(tmp_path):
+    path = tmp_path / 'spec.csv'
+    path.write_text('frequency_hz,psd_g2_per_hz\n20,0.01\n80,0.04\n350,0.04\n2000,0.007\n')
+    from_file = _sigma('--psd', str(path))
+    inline = _sigma('--psd', '20:0.01,80:0.04,350:0.04,2000:0.007')
+    assert from_file['sigma_g'] == inline['sigma_g']
+    assert from_file['frequency_hz'][0] == 20.0
+
+
+def test_sweep_masses_in_kg():
+    data = json.loads(run('sweep', '--node', '8', '--fc', '100,144.4', '--mass', '0.0715,0.715',
+                          '--json').stdout)
+    assert data['mu'] == pytest.approx([0.001, 0.01], rel=1e-3)
+    assert data['sigma_g'][0][1] == pytest.approx(_core()[0], rel=1e-3)
+
+
 @pytest.mark.parametrize('args, message', [
     (['evaluate', '--node', '8', '--fc', '144.4', '--mu', '-1'],
      'randvib: error: mass_ratio must be in (0, 1] [-], got -1.0'),
@@ -111,6 +209,14 @@ def test_validate_passes():
      "randvib: error: fc must be numbers 'a,b,c' or 'START:STOP:N', got '1:2:x'"),
     (['evaluate', '--node', '8', '--fc', '100'],
      'randvib evaluate: error: one of the arguments --mass --mu is required'),
+    (['evaluate', '--node', '1', '--fc', '100', '--mu', '0.01'],
+     'randvib: error: node_id must be a free node of the model (2-13), got 1'),
+    (['evaluate', '--node', '8', '--direction', 'z', '--fc', '100', '--mu', '0.01'],
+     "randvib: error: direction must be one of the free axes of node 8 (xy), got 'z'"),
+    (['evaluate', '--node', '8', '--fc', '100', '--mu', '0.01', '--psd', ''],
+     'randvib: error: psd must be a preset'),
+    (['evaluate', '--node', '8', '--fc', '100', '--mu', '0.01', '--psd', '10:0,100:0.1'],
+     'randvib: error: psd level must be finite and positive on a log-log segment, got 0.0'),
 ])
 def test_bad_input_exits_2_with_one_line(args, message):
     result = run(*args, check=False)
@@ -143,6 +249,20 @@ def test_envelope_json_csv_and_plot(tmp_path):
 def test_rank_text_puts_node_8_first():
     lines = run('rank', '--mu', '0.001', '--fc-min', '100', '--fc-max', '200').stdout.splitlines()
     assert lines[1].split()[:3] == ['1', '8', 'x']
+
+
+def test_rank_json_and_plot(tmp_path):
+    png = tmp_path / 'rank.png'
+    data = json.loads(run('rank', '--mu', '0.001', '--json', '--plot', str(png)).stdout)
+    positions = data['positions']
+    assert len(positions) == 24                    # every free node (2-13) in x and y
+    assert {(p['node_id'], p['direction']) for p in positions} == {
+        (n, d) for n in range(2, 14) for d in 'xy'}
+    sigmas = [p['envelope_sigma_g'] for p in positions]
+    assert sigmas == sorted(sigmas, reverse=True)
+    assert (positions[0]['node_id'], positions[0]['direction']) == (8, 'x')
+    assert all(p['excitation'] == p['direction'] for p in positions)
+    assert png.read_bytes()[:4] == b'\x89PNG'
 
 
 def test_tune_json():

@@ -17,6 +17,9 @@ from randvib_ros.core.estimates import LightComponentAsymptote, light_component_
 from randvib_ros.core.modal import ModalModel
 from randvib_ros.core.psd import PsdSpec
 from randvib_ros.core.sweep import (
+    Progress,
+    SweepCancelled,
+    component_mean_squares,
     miles_sigmas,
     refine_maxima,
     sigma_function,
@@ -81,6 +84,7 @@ class MassAccelerationCurve:
 
 def mass_acceleration_curve(model: ModalModel, psd: PsdSpec, *, mu=None, component_mass=None,
                             fc_bounds_hz: tuple[float, float] | None = None,
+                            progress: Progress | None = None,
                             **placement) -> MassAccelerationCurve:
     """
     Envelope of sigma over f_c for each mass, its mu -> 0 limit and Miles' line.
@@ -93,6 +97,8 @@ def mass_acceleration_curve(model: ModalModel, psd: PsdSpec, *, mu=None, compone
         Mass ratios [-] or masses [kg], exactly one of the two.
     fc_bounds_hz : (float, float), optional
         f_c range searched [Hz]; default the PSD band.
+    progress : callable(done, total) -> bool, optional
+        Called as the f_c grid is evaluated (see `sweep.component_mean_squares`).
     **placement
         node_id, direction, excitation, damping, modes, method.
 
@@ -104,7 +110,7 @@ def mass_acceleration_curve(model: ModalModel, psd: PsdSpec, *, mu=None, compone
         mass_ratio=None if mu is None else np.atleast_1d(mu))
     grid = fc_search_grid(model, psd, fc_bounds_hz)
     # The last row is the mu -> 0 limit: a massless component does not load the structure.
-    sigma, fc = envelope_over_fc(where, psd, np.r_[masses, 0.0], grid)
+    sigma, fc = envelope_over_fc(where, psd, np.r_[masses, 0.0], grid, progress)
     return MassAccelerationCurve(
         mu=ratios, component_mass=masses, sigma=sigma[:-1], fc_hz=fc[:-1],
         miles_sigma=float(miles_sigmas(where, psd, grid).max()),
@@ -113,11 +119,14 @@ def mass_acceleration_curve(model: ModalModel, psd: PsdSpec, *, mu=None, compone
 
 
 def envelope_over_fc(where: Placement, psd: PsdSpec, component_mass: np.ndarray,
-                     fc_grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                     fc_grid: np.ndarray, progress: Progress | None = None,
+                     ) -> tuple[np.ndarray, np.ndarray]:
     """Max over f_c of sigma [m/s^2] and its f_c [Hz] per mass [kg]: grid, then refinement."""
+    sigma_grid = np.sqrt(component_mean_squares(where, psd, np.repeat(component_mass,
+                                                                     len(fc_grid)),
+                                                np.tile(fc_grid, len(component_mass)),
+                                                progress))
     sigma_of = sigma_function(where, psd)
-    sigma_grid = sigma_of(np.repeat(component_mass, len(fc_grid)),
-                          np.tile(fc_grid, len(component_mass)))
     return refine_maxima(sigma_of, component_mass, fc_grid,
                          sigma_grid.reshape(len(component_mass), len(fc_grid)))
 
@@ -167,7 +176,7 @@ class MountingRank:
 
 def rank_mountings(model: ModalModel, psd: PsdSpec, *, mu=None, component_mass=None,
                    excitation: str | None = None, fc_bounds_hz=None,
-                   **options) -> list[MountingRank]:
+                   progress: Progress | None = None, **options) -> list[MountingRank]:
     """
     Every free node and direction of the model by its envelope, worst first.
 
@@ -181,6 +190,8 @@ def rank_mountings(model: ModalModel, psd: PsdSpec, *, mu=None, component_mass=N
         Base input direction for every position; default: along each position's direction.
     fc_bounds_hz : (float, float), optional
         f_c range searched [Hz].
+    progress : callable(done, total) -> bool, optional
+        Called after each position; returning False raises `SweepCancelled`.
     **options
         damping, modes, method.
 
@@ -191,6 +202,7 @@ def rank_mountings(model: ModalModel, psd: PsdSpec, *, mu=None, component_mass=N
                                           component_mass=component_mass, mass_ratio=mu)
     grid = fc_search_grid(model, psd, fc_bounds_hz)
     rows = []
+    total = len(model.dof_node_ids)
     for dof_node, axis in zip(model.dof_node_ids, model.dof_axes):
         direction = DIRECTIONS[int(axis)]
         where = resolve_placement(model, psd, node_id=int(dof_node), direction=direction,
@@ -198,6 +210,8 @@ def rank_mountings(model: ModalModel, psd: PsdSpec, *, mu=None, component_mass=N
         sigma, fc = envelope_over_fc(where, psd, np.atleast_1d(masses), grid)
         rows.append(MountingRank(int(dof_node), direction, excitation or direction,
                                  float(sigma[0]), float(fc[0])))
+        if progress is not None and progress(len(rows), total) is False:
+            raise SweepCancelled(f'ranking cancelled after {len(rows)} of {total} positions')
     return sorted(rows, key=lambda r: r.sigma, reverse=True)
 
 
