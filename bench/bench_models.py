@@ -14,8 +14,9 @@ package's import time is reported beside them). Growth exponents are log-log slo
     .venv/bin/python bench/bench_models.py --sizes 1e4 --largest 0   # quick
 
 The largest size is chosen from the 1e4 -> 1e5 memory fit so that extraction is predicted
-to take at most --budget-gib (default 8 GiB: a third of the shared 24 GiB machine); the
-size at which 24 GiB would be reached is extrapolated and printed, not run.
+to take at most --budget-gib (default 8 GiB: a third of the shared 24 GiB machine; 20 runs
+the largest that fits this machine); the size at which 90 % of 24 GiB would be reached is
+extrapolated and printed.
 """
 
 from __future__ import annotations
@@ -156,12 +157,14 @@ def main(argv=None) -> int:
             print(f'memory grows as DOF^{mem:.2f}: {args.budget_gib:g} GiB at about '
                   f'{largest:.3g} DOF; 90 % of {MACHINE_GIB} GiB at about {at_24:.3g} DOF '
                   '(extrapolated, not run)')
-        if largest > 0:
-            measure(int(largest), args.budget_gib * 1.5 + 2)
-    _print_summary(rows)
+        if largest > 0:                  # never more than the machine has: fail, not swap
+            measure(int(largest), min(args.budget_gib * 1.5 + 2, MACHINE_GIB * 0.95))
+    growth = _growth(rows)
+    _print_summary(growth)
     if args.json:
         with open(args.json, 'w') as stream:
-            json.dump({'machine': _machine(), 'shape': SHAPE, 'rows': rows}, stream, indent=1)
+            json.dump({'machine': _machine(), 'shape': SHAPE, 'rows': rows, 'growth': growth},
+                      stream, indent=1)
     return 0
 
 
@@ -177,16 +180,27 @@ def _print_row(row) -> None:
           f'ratio {e["seconds"] / c["seconds"]:7.0f}x', flush=True)
 
 
-def _print_summary(rows) -> None:
+def _growth(rows) -> list[dict]:
+    """Log-log slopes between consecutive sizes, and from the first size to the last."""
     ok = [r for r in rows if all('failed' not in r[k] for k in ('generate', 'extract', 'cached'))]
-    for a, b in zip(ok, ok[1:]):
+    pairs = list(zip(ok, ok[1:])) + ([(ok[0], ok[-1])] if len(ok) > 2 else [])
+    growth = []
+    for a, b in pairs:
         n0, n1 = a['generate']['dof'], b['generate']['dof']
-        print(f'{n0} -> {n1} DOF: extraction time ~ DOF^'
-              f'{_slope(n0, a["extract"]["seconds"], n1, b["extract"]["seconds"]):.2f}, '
-              f'memory ~ DOF^'
-              f'{_slope(n0, a["extract"]["peak_rss_gib"], n1, b["extract"]["peak_rss_gib"]):.2f}'
-              f'; cached load time ~ DOF^'
-              f'{_slope(n0, a["cached"]["seconds"], n1, b["cached"]["seconds"]):.2f}')
+        growth.append({
+            'from_dof': n0, 'to_dof': n1,
+            'extraction_time': _slope(n0, a['extract']['seconds'], n1, b['extract']['seconds']),
+            'extraction_memory': _slope(n0, a['extract']['peak_rss_gib'],
+                                        n1, b['extract']['peak_rss_gib']),
+            'cached_load_time': _slope(n0, a['cached']['seconds'], n1, b['cached']['seconds'])})
+    return growth
+
+
+def _print_summary(growth) -> None:
+    for g in growth:
+        print(f'{g["from_dof"]} -> {g["to_dof"]} DOF: extraction time ~ DOF^'
+              f'{g["extraction_time"]:.2f}, memory ~ DOF^{g["extraction_memory"]:.2f}; '
+              f'cached load time ~ DOF^{g["cached_load_time"]:.2f}')
 
 
 if __name__ == '__main__':

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from randvib_ros.core.psd import PsdSpec
@@ -52,24 +53,20 @@ class ModalTransfer:
 
     def __call__(self, freq_hz) -> np.ndarray:
         """Evaluate H at `freq_hz` (n,) [Hz]: shape (..., n) complex."""
-        f = np.atleast_1d(np.asarray(freq_hz, dtype=float))
+        f = np.ascontiguousarray(np.atleast_1d(np.asarray(freq_hz, dtype=float)))
+        batch, j = self.constant.shape, self.numerators.shape[-2]
         shared = self.shared_modes()
-        if shared is not None:
-            # One set of modes for the whole batch: 1 / D_j(f) once, one matrix product per
-            # numerator power present, the powers of f applied after the sum over modes.
-            fj, zeta = shared
-            inverse = reciprocal((fj**2)[:, None] - f**2, (2 * zeta * fj)[:, None] * f)
-            out = np.empty(self.constant.shape + f.shape, complex)
-            out[...] = self.constant[..., None]
-            for power in range(3):                     # only the powers present, 'modal': f^2
-                coeff = self.numerators[..., power]
-                if coeff.any():
-                    out += _modal_sum(coeff, inverse) * (f**power if power else 1.0)
-            return out
-        fj = self.freq_hz[..., None]
-        denominator = fj**2 - f**2 + 2j * self.zeta[..., None] * fj * f
-        a, b, c = (self.numerators[..., k, None] for k in range(3))
-        return self.constant[..., None] + ((a + b * f + c * f**2) / denominator).sum(axis=-2)
+        if shared is not None:                    # one set of modes: 1 / D_j(f) once per f
+            fj, zeta = shared[0][None, :], shared[1][None, :]
+        else:
+            rows = self.numerators.shape[:-1]
+            fj = np.broadcast_to(self.freq_hz, rows).reshape(-1, j)
+            zeta = np.broadcast_to(self.zeta, rows).reshape(-1, j)
+        out = _evaluate_rows(np.ascontiguousarray(self.constant, complex).reshape(-1),
+                             np.ascontiguousarray(self.numerators, complex).reshape(-1, j, 3),
+                             np.ascontiguousarray(fj, float), np.ascontiguousarray(zeta, float),
+                             f)
+        return out.reshape(batch + f.shape)
 
     def shared_modes(self) -> tuple[np.ndarray, np.ndarray] | None:
         """(f_j [Hz], zeta_j) as (J,) arrays when every batch element has the same modes."""
@@ -146,26 +143,6 @@ def partial_fractions_value(partial, freq_hz: float) -> np.ndarray:
                 - residues.conj() / (freq_hz + poles.conj())).sum(axis=-1)
 
 
-def _modal_sum(coeff: np.ndarray, inverse: np.ndarray) -> np.ndarray:
-    """sum_j coeff_j inverse_j(f): (..., J) by (J, n) complex -> (..., n)."""
-    rows = coeff.reshape(-1, coeff.shape[-1])
-    if rows.imag.any():
-        product = rows @ inverse
-    else:                            # real coefficients: one real product, half the work
-        product = (rows.real @ inverse.view(float)).view(complex)
-    return product.reshape(coeff.shape[:-1] + inverse.shape[-1:])
-
-
-def reciprocal(real: np.ndarray, imag: np.ndarray) -> np.ndarray:
-    """1 / (real + i imag) for non-zero real arrays, in real arithmetic (faster in numpy)."""
-    scale = real * real + imag * imag
-    out = np.empty(scale.shape, complex)
-    np.divide(real, scale, out=out.real)
-    np.divide(imag, scale, out=out.imag)
-    np.negative(out.imag, out=out.imag)
-    return out
-
-
 def squared_magnitude(values: np.ndarray) -> np.ndarray:
     """|values|^2 of a complex array, without the square root of `np.abs`."""
     return values.real**2 + values.imag**2
@@ -210,7 +187,7 @@ def _closed_form_moments(partial, f_lo: float, f_hi: float, orders) -> list[np.n
     Integrals of f^order |H|^2 over [f_lo, f_hi] for H in partial fractions (h, p, r).
 
     The logarithms and the Cauchy matrices are formed once for all the orders (and once for
-    the whole batch when its poles are shared).
+    the whole batch when its poles are shared), in compiled loops (`_moment_rows`).
 
     Notes
     -----
@@ -222,50 +199,130 @@ def _closed_form_moments(partial, f_lo: float, f_hi: float, orders) -> list[np.n
 
     """
     h, poles, residues = partial
-    mirror = -poles.conj()
-    logs = np.log((f_hi - poles) / (f_lo - poles))
-    mirror_logs = np.log((f_hi - mirror) / (f_lo - mirror))
-    cauchy, mirror_cauchy = _cauchy_matrices(poles)
-    width = f_hi - f_lo
+    batch, j = residues.shape[:-1], residues.shape[-1]
+    poles = poles[None, :] if poles.ndim == 1 else np.broadcast_to(poles, batch + (j,))
+    moments = _moment_rows(
+        np.ascontiguousarray(np.broadcast_to(h, batch), complex).reshape(-1),
+        np.ascontiguousarray(poles, complex).reshape(-1, j),
+        np.ascontiguousarray(residues, complex).reshape(-1, j),
+        float(f_lo), float(f_hi), 0 in orders, 2 in orders)
+    return [moments[0 if order == 0 else 1].reshape(batch) for order in orders]
 
-    def abs2(h, r, sign):
-        r_conj = r.conj()
-        s_at_conj = ((cauchy @ r[..., :, None])[..., 0]
-                     + sign * (mirror_cauchy @ r_conj[..., :, None])[..., 0])
-        r_logs, mirror_r_logs = r * logs, r_conj * mirror_logs
-        linear = (r_logs + sign * mirror_r_logs).sum(axis=-1)
-        double = (r_logs * s_at_conj.conj() - mirror_r_logs * s_at_conj).sum(axis=-1)
-        return squared_magnitude(h) * width + 2 * (h.conj() * linear).real + 2 * double.real
 
-    out = []
-    for order in orders:
-        if order == 0:
-            out.append(abs2(h, residues, -1.0))
-            continue
-        # f H = h f + G, G = c + sum w / (f - pole) over both sets: f / (f - p) = 1 + p / (f - p)
-        c = residues.sum(axis=-1) - residues.conj().sum(axis=-1)
-        weighted = residues * poles
-        f_g = (c * (f_hi**2 - f_lo**2) / 2
-               + (weighted * (width + poles * logs)).sum(axis=-1)
-               + (weighted.conj() * (width + mirror * mirror_logs)).sum(axis=-1))
-        out.append(squared_magnitude(h) * (f_hi**3 - f_lo**3) / 3 + 2 * (h.conj() * f_g).real
-                   + abs2(c, weighted, 1.0))
+@numba.njit(cache=True, nogil=True)
+def _evaluate_rows(constant, numerators, fj, zeta, f):
+    """
+    H of each row at each f: constant (R,), numerators (R, J, 3), f_j and zeta (1 or R, J).
+
+    One row of f_j and zeta is shared by every row of numerators. Each power of f is summed
+    over the modes, then applied; powers whose coefficients all vanish are skipped, and real
+    coefficients are multiplied in real arithmetic ('modal' has only real c_j).
+    """
+    rows, modes = numerators.shape[0], numerators.shape[1]
+    shared = fj.shape[0] == 1
+    real = numerators.real.copy()
+    imag = numerators.imag.copy()
+    used = np.zeros(3, np.bool_)
+    complex_used = np.zeros(3, np.bool_)
+    for p in range(3):
+        used[p] = np.any(numerators[:, :, p] != 0)
+        complex_used[p] = np.any(imag[:, :, p] != 0)
+    out = np.empty((rows, len(f)), np.complex128)
+    inverse_re = np.empty(modes)
+    inverse_im = np.empty(modes)
+    for i in range(len(f)):
+        fi = f[i]
+        for r in range(rows):
+            if r == 0 or not shared:
+                q = 0 if shared else r
+                for k in range(modes):            # 1 / (a + i b) = (a - i b) / (a^2 + b^2)
+                    a = fj[q, k] * fj[q, k] - fi * fi
+                    b = 2.0 * zeta[q, k] * fj[q, k] * fi
+                    scale = 1.0 / (a * a + b * b)
+                    inverse_re[k] = a * scale
+                    inverse_im[k] = -b * scale
+            total = constant[r]
+            power = 1.0
+            for p in range(3):
+                if used[p]:
+                    sum_re = 0.0
+                    sum_im = 0.0
+                    for k in range(modes):
+                        sum_re += real[r, k, p] * inverse_re[k]
+                        sum_im += real[r, k, p] * inverse_im[k]
+                    if complex_used[p]:
+                        for k in range(modes):
+                            sum_re -= imag[r, k, p] * inverse_im[k]
+                            sum_im += imag[r, k, p] * inverse_re[k]
+                    total += complex(sum_re, sum_im) * power
+                power *= fi
+            out[r, i] = total
     return out
 
 
-def _cauchy_matrices(poles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """1 / (conj p_k - p_m) and 1 / (conj p_k + conj p_m), (..., J, J), in real arithmetic."""
-    x, y = poles.real, poles.imag
-    y_sum = y[..., :, None] + y[..., None, :]
-    y_sum2 = y_sum * y_sum
-    out = []
-    for x_pair in (x[..., :, None] - x[..., None, :], x[..., :, None] + x[..., None, :]):
-        scale = x_pair * x_pair + y_sum2           # 1 / (a - i b) = (a + i b) / (a^2 + b^2)
-        matrix = np.empty(scale.shape, complex)
-        np.divide(x_pair, scale, out=matrix.real)
-        np.divide(y_sum, scale, out=matrix.imag)
-        out.append(matrix)
-    return out[0], out[1]
+@numba.njit(cache=True, nogil=True)
+def _mirrored_abs2(h, residues, sign, s_at_conj, logs, mirror_logs, width):
+    """The integral of |h + sum r / (f - p) + sign conj(r) / (f + conj p)|^2 over the band."""
+    linear = 0j
+    double = 0j
+    for k in range(len(residues)):
+        r_log = residues[k] * logs[k]
+        mirror_r_log = residues[k].conjugate() * mirror_logs[k]
+        linear += r_log + sign * mirror_r_log
+        double += r_log * s_at_conj[k].conjugate() - mirror_r_log * s_at_conj[k]
+    return ((h.real * h.real + h.imag * h.imag) * width + 2.0 * (h.conjugate() * linear).real
+            + 2.0 * double.real)
+
+
+@numba.njit(cache=True, nogil=True)
+def _moment_rows(h, poles, residues, f_lo, f_hi, order_0, order_2):
+    """Moments of order 0 and 2 (rows 0 and 1 of the result) of each row's partial fractions."""
+    rows, modes = residues.shape
+    shared = poles.shape[0] == 1
+    width = f_hi - f_lo
+    out = np.zeros((2, rows))
+    logs = np.empty(modes, np.complex128)
+    mirror_logs = np.empty(modes, np.complex128)
+    weighted = np.empty(modes, np.complex128)
+    s_0 = np.empty(modes, np.complex128)
+    s_2 = np.empty(modes, np.complex128)
+    for r in range(rows):
+        q = 0 if shared else r
+        if r == 0 or not shared:
+            for k in range(modes):
+                p = poles[q, k]
+                logs[k] = np.log((f_hi - p) / (f_lo - p))
+                mirror_logs[k] = np.log((f_hi + p.conjugate()) / (f_lo + p.conjugate()))
+        res = residues[r]
+        c = 0j
+        for k in range(modes):
+            weighted[k] = res[k] * poles[q, k]
+            c += res[k] - res[k].conjugate()
+        for k in range(modes):
+            pk = poles[q, k].conjugate()
+            acc_0 = 0j
+            acc_2 = 0j
+            for m in range(modes):
+                a = 1.0 / (pk - poles[q, m])
+                b = 1.0 / (pk + poles[q, m].conjugate())
+                acc_0 += a * res[m] - b * res[m].conjugate()                # sign -1
+                if order_2:
+                    acc_2 += a * weighted[m] + b * weighted[m].conjugate()  # sign +1
+            s_0[k] = acc_0
+            s_2[k] = acc_2
+        hr = h[r]
+        if order_0:
+            out[0, r] = _mirrored_abs2(hr, res, -1.0, s_0, logs, mirror_logs, width)
+        if order_2:
+            f_g = c * (f_hi * f_hi - f_lo * f_lo) / 2.0
+            for k in range(modes):
+                p = poles[q, k]
+                f_g += (weighted[k] * (width + p * logs[k])
+                        + weighted[k].conjugate() * (width - p.conjugate() * mirror_logs[k]))
+            out[1, r] = ((hr.real * hr.real + hr.imag * hr.imag) * (f_hi**3 - f_lo**3) / 3.0
+                         + 2.0 * (hr.conjugate() * f_g).real
+                         + _mirrored_abs2(c, weighted, 1.0, s_2, logs, mirror_logs, width))
+    return out
 
 
 def spectral_moment(transfer: ModalTransfer, psd: PsdSpec, order: int = 0) -> np.ndarray:

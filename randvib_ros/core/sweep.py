@@ -133,8 +133,8 @@ def component_mean_squares(placement: Placement, psd: PsdSpec, component_mass, f
     if placement.method == 'receptance':
         per_point = 16 * 8 * len(mount.freq_hz)
     else:
-        poles = len(structure[0]) + 1
-        per_point = 16 * 6 * len(placement.rigid_motion) * poles * poles
+        # CoupledModes and the transfer's numerators, poles and residues: ~20 complex per mode
+        per_point = 16 * 20 * len(placement.rigid_motion) * (len(structure[0]) + 1)
     workers = max(1, min(WORKERS, len(mass) // MIN_POINTS_PER_WORKER))
     chunk = max(1, min(CHUNK_BYTES // (per_point * workers), -(-len(mass) // workers)))
     parts = [slice(start, start + chunk) for start in range(0, len(mass), chunk)]
