@@ -87,3 +87,26 @@ def test_bare_mount_and_miles_against_the_complete_model(truss_fe, truss, paper_
     assert load.bare_sigma == pytest.approx(np.sqrt(bare.mean_squares(paper_psd)[1]), rel=1e-7)
     s_yc = abs(bare.accelerations([144.4])[1][0]) ** 2 * paper_psd(144.4)
     assert load.miles_sigma == pytest.approx(miles_rms(144.4, s_yc, 10.0), rel=1e-7)
+
+
+@pytest.mark.parametrize('fc, mu, psd_name, damping', [
+    (144.4, 1e-6, 'gevs-qual', 0.05),                      # the lightest, a sloped PSD
+    (144.4, 1e-6, 'paper', 0.05),
+    (60.0, 1.0, 'gevs-qual', 0.05),                        # as heavy as the structure
+    (91.9, 0.01, 'paper', Damping(np.array([20.0, 500.0]), np.array([0.02, 0.08]))),
+])
+def test_modal_equals_direct_frf_at_the_ends_of_the_range(truss_fe, truss, fc, mu, psd_name,
+                                                          damping):
+    # The 1e-6 agreement holds for mu from 1e-6 to 1, for sloped PSDs (adaptive quadrature
+    # there) and for a damping table (each coupled mode at the ratio of its own frequency).
+    from randvib_ros.core.psd import preset_psd
+
+    psd = preset_psd(psd_name)
+    modal = evaluate_component(truss, psd, node_id=8, direction='x', hard_mounted_frequency_hz=fc,
+                               mass_ratio=mu, damping=damping)
+    table = damping if isinstance(damping, Damping) else Damping.constant(damping)
+    reference = direct_response(truss_fe, fe_dof(truss_fe, 8, 0), mu * truss.total_mass, fc,
+                                np.array([1.0, 0.0, 0.0]), table)
+    component_ms, mount_ms = reference.mean_squares(psd, rtol=1e-10)
+    assert modal.sigma == pytest.approx(np.sqrt(component_ms), rel=1e-6)
+    assert modal.interface_sigma == pytest.approx(np.sqrt(mount_ms), rel=1e-6)
