@@ -35,6 +35,11 @@ def test_sweep_plot(truss, paper_psd, tmp_path):
     assert ax.get_xscale() == 'log' and '[Hz]' in ax.get_xlabel() and '[g]' in ax.get_ylabel()
     np.testing.assert_allclose(ax.get_lines()[0].get_ydata(), grid.sigma[0] / 9.80665)
     assert written(tmp_path / 'sweep.png')
+    # Plain frequency labels at 1-2-5 steps, none on the minor ticks (they overlapped).
+    low, high = ax.get_xlim()
+    shown = [t.get_text() for t in ax.get_xticklabels() if low <= t.get_position()[0] <= high]
+    assert shown == ['20', '50', '100', '200', '500']
+    assert not any(t.get_text() for t in ax.get_xticklabels(minor=True))
 
 
 def test_mass_acceleration_plot(truss, paper_psd, tmp_path):
@@ -53,7 +58,7 @@ def test_psd_and_test_spec_plots(truss, paper_psd, tmp_path):
                               hard_mounted_frequency_hz=144.4, mass_ratio=0.01)
     fig = plots.plot_psds(load, path=str(tmp_path / 'psd.png'))
     ax = fig.axes[0]
-    assert labels(ax) == ['base input', 'mount, bare', 'mount, with component (Eq. 26)',
+    assert labels(ax) == ['base input', 'mount, bare', 'mount, with component',
                           'component', 'f_c']
     assert ax.get_xscale() == 'log' and ax.get_yscale() == 'log'
     assert written(tmp_path / 'psd.png')

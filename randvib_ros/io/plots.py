@@ -8,6 +8,7 @@ at its axes and series. Figures are made without pyplot, so no display is ever n
 from __future__ import annotations
 
 from matplotlib.figure import Figure
+from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
 import numpy as np
 
 from randvib_ros.core.analysis import ComponentLoad
@@ -24,6 +25,14 @@ def _finish(fig: Figure, path: str | None) -> Figure:
     return fig
 
 
+def _log_frequency_axis(ax) -> None:
+    """Log frequency axis [Hz] labelled 1, 2, 5, 10, 20, ... in plain numbers, no overlaps."""
+    ax.set_xscale('log')
+    ax.xaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+    ax.xaxis.set_major_formatter(ScalarFormatter())
+    ax.xaxis.set_minor_formatter(NullFormatter())
+
+
 def plot_sweep(grid: SweepGrid, title: str = '', path: str | None = None) -> Figure:
     """Plot sigma [g] against f_c [Hz] for each mu, Miles dashed, envelope marked (Figs. 4-9)."""
     fig = Figure(figsize=(7, 4.5))
@@ -33,7 +42,7 @@ def plot_sweep(grid: SweepGrid, title: str = '', path: str | None = None) -> Fig
         ax.plot(grid.fc_hz[order], row[order], label=f'mu = {mu:.3g}')
     ax.plot(grid.fc_hz[order], accel_to_g(grid.miles_sigma[0])[order], 'k--', label='Miles')
     ax.plot(grid.envelope_fc_hz, accel_to_g(grid.envelope_sigma), 'kv', label='envelope')
-    ax.set_xscale('log')
+    _log_frequency_axis(ax)
     ax.set_xlabel('hard-mounted frequency f_c [Hz]')
     ax.set_ylabel('sigma of component acceleration [g]')
     ax.set_title(title or f'component acceleration ({grid.method} method)')
@@ -64,16 +73,17 @@ def plot_mass_acceleration(curve: MassAccelerationCurve, title: str = '',
 
 
 def plot_psds(load: ComponentLoad, path: str | None = None) -> Figure:
-    """Input, bare mount, coupled mount (Eq. 26) and component PSDs [g^2/Hz], log-log."""
+    """Input, bare mount, coupled mount (the interface) and component PSDs [g^2/Hz], log-log."""
     fig = Figure(figsize=(7, 4.5))
     ax = fig.add_subplot()
     f = load.freq_hz
     for values, label in ((load.input_psd, 'base input'), (load.bare_psd, 'mount, bare'),
-                          (load.interface_psd, 'mount, with component (Eq. 26)'),
+                          (load.interface_psd, 'mount, with component'),
                           (load.component_psd, 'component')):
         ax.loglog(f, np.maximum(accel_psd_to_g2(values), 1e-12), label=label)
     case = load.case
     ax.axvline(case.hard_mounted_frequency_hz, color='k', lw=0.8, ls=':', label='f_c')
+    _log_frequency_axis(ax)
     ax.set_xlabel('frequency [Hz]')
     ax.set_ylabel('acceleration PSD [g^2/Hz]')
     ax.set_title(f'node {case.node_id} {DIRECTIONS[case.axis]}, m_c = {case.component_mass:.3g}'
@@ -107,7 +117,7 @@ def plot_tuning(tuning: Tuning, path: str | None = None) -> Figure:
         ax.axvspan(lo, hi, color='C3', alpha=0.2)
     ax.plot([tuning.best_fc_hz], [accel_to_g(tuning.best_sigma)], 'g*', ms=12,
             label=f'best f_c {tuning.best_fc_hz:.1f} Hz')
-    ax.set_xscale('log')
+    _log_frequency_axis(ax)
     ax.set_xlabel('hard-mounted frequency f_c [Hz]')
     ax.set_ylabel('sigma of component acceleration [g]')
     ax.set_title(f'connection tuning, m_c = {tuning.component_mass:.3g} kg')
