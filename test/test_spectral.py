@@ -10,7 +10,6 @@ from randvib_ros.core.spectral import (
     ModalTransfer,
     integral_abs2,
     integrate_adaptive,
-    partial_fractions_value,
     spectral_moment,
 )
 
@@ -56,10 +55,10 @@ def test_pole_residue_form_equals_modal_form():
     rng = np.random.default_rng(1)
     transfer = ModalTransfer(np.array(0.3 + 0j), real_system(rng.normal(size=(5, 3))),
                              np.sort(rng.uniform(10, 400, 5)), rng.uniform(0.01, 0.2, 5))
-    partial = transfer.pole_residue()
-    f = np.linspace(1, 800, 97)
-    values = [partial_fractions_value(partial, one) for one in f]
-    np.testing.assert_allclose(values, transfer(f), rtol=1e-11)
+    h, poles, residues = transfer.pole_residue()
+    f = np.linspace(1, 800, 97)[:, None]
+    values = h + (residues / (f - poles) - residues.conj() / (f + poles.conj())).sum(axis=1)
+    np.testing.assert_allclose(values, transfer(f[:, 0]), rtol=1e-11)
 
 
 @seed(20261213)

@@ -5,7 +5,6 @@ from __future__ import annotations
 from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import cached_property
 import math
 import threading
 import warnings
@@ -27,7 +26,6 @@ from randvib_ros.core.psd import PsdSpec
 from randvib_ros.core.receptance import ReceptanceTransfer
 from randvib_ros.core.spectral import (
     ModalTransfer,
-    partial_fractions_value,
     spectral_moment,
     spectral_moments,
     squared_magnitude,
@@ -270,13 +268,9 @@ class BareResponse:
     mean_square: float
     psd: np.ndarray
 
-    @cached_property
-    def _partial_fractions(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return self.transfer.pole_residue()
-
     def psd_at(self, freq_hz: float, base_psd: PsdSpec) -> float:
         """Its PSD at one frequency `freq_hz` [Hz] under `base_psd` [(m/s^2)^2/Hz]."""
-        value = partial_fractions_value(self._partial_fractions, freq_hz)
+        value = self.transfer(freq_hz)
         return float(squared_magnitude(value).sum() * base_psd(freq_hz))
 
 

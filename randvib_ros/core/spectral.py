@@ -54,19 +54,28 @@ class ModalTransfer:
     def __call__(self, freq_hz) -> np.ndarray:
         """Evaluate H at `freq_hz` (n,) [Hz]: shape (..., n) complex."""
         f = np.ascontiguousarray(np.atleast_1d(np.asarray(freq_hz, dtype=float)))
-        batch, j = self.constant.shape, self.numerators.shape[-2]
+        constant, numerators, fj, zeta = self._rows()
+        return _evaluate_rows(constant, numerators, fj, zeta, f).reshape(
+            self.constant.shape + f.shape)
+
+    def _rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """
+        The batch flattened for the compiled loops.
+
+        constant (R,), numerators (R, J, 3), and f_j [Hz] and zeta as (1, J) when the batch
+        shares its modes, else (R, J).
+        """
+        j = self.numerators.shape[-2]
         shared = self.shared_modes()
-        if shared is not None:                    # one set of modes: 1 / D_j(f) once per f
+        if shared is not None:
             fj, zeta = shared[0][None, :], shared[1][None, :]
         else:
             rows = self.numerators.shape[:-1]
             fj = np.broadcast_to(self.freq_hz, rows).reshape(-1, j)
             zeta = np.broadcast_to(self.zeta, rows).reshape(-1, j)
-        out = _evaluate_rows(np.ascontiguousarray(self.constant, complex).reshape(-1),
-                             np.ascontiguousarray(self.numerators, complex).reshape(-1, j, 3),
-                             np.ascontiguousarray(fj, float), np.ascontiguousarray(zeta, float),
-                             f)
-        return out.reshape(batch + f.shape)
+        return (np.ascontiguousarray(self.constant, complex).reshape(-1),
+                np.ascontiguousarray(self.numerators, complex).reshape(-1, j, 3),
+                np.ascontiguousarray(fj, float), np.ascontiguousarray(zeta, float))
 
     def shared_modes(self) -> tuple[np.ndarray, np.ndarray] | None:
         """(f_j [Hz], zeta_j) as (J,) arrays when every batch element has the same modes."""
@@ -125,22 +134,12 @@ class ModalTransfer:
         H(-f) = conj(H(f)). When the whole batch shares its modes the poles come once, shape
         (J,), for every row's residues.
         """
-        a, b, c = (self.numerators[..., k] for k in range(3))
-        fj, z = self.shared_modes() or (self.freq_hz, self.zeta)
-        root = np.sqrt(1 - z**2)
-        poles = fj * (root + 1j * z)
-        # (a + b f + c f^2) / D = -c + (alpha + beta f) / D, D = -(f - p)(f + conj p)
-        alpha = a + c * fj**2
-        beta = b + 2j * z * c * fj
-        residues = -(alpha + beta * poles) / (2 * fj * root)
-        return self.constant - c.sum(axis=-1), poles, residues
-
-
-def partial_fractions_value(partial, freq_hz: float) -> np.ndarray:
-    """H at one frequency `freq_hz` [Hz] from `ModalTransfer.pole_residue()`: (...,) complex."""
-    h, poles, residues = partial
-    return h + (residues / (freq_hz - poles)
-                - residues.conj() / (freq_hz + poles.conj())).sum(axis=-1)
+        constant, numerators, fj, zeta = self._rows()
+        c_sum, poles, residues = _partial_fraction_rows(numerators, fj, zeta)
+        batch, j = self.constant.shape, numerators.shape[1]
+        return ((constant - c_sum).reshape(batch),
+                poles[0] if len(poles) == 1 else poles.reshape(batch + (j,)),
+                residues.reshape(batch + (j,)))
 
 
 def squared_magnitude(values: np.ndarray) -> np.ndarray:
@@ -207,6 +206,34 @@ def _closed_form_moments(partial, f_lo: float, f_hi: float, orders) -> list[np.n
         np.ascontiguousarray(residues, complex).reshape(-1, j),
         float(f_lo), float(f_hi), 0 in orders, 2 in orders)
     return [moments[0 if order == 0 else 1].reshape(batch) for order in orders]
+
+
+@numba.njit(cache=True, nogil=True)
+def _partial_fraction_rows(numerators, fj, zeta):
+    """
+    `ModalTransfer.pole_residue` of rows: (sum_j c_j (R,), poles (1 or R, J), residues (R, J)).
+
+    (a + b f + c f^2) / D = -c + (alpha + beta f) / D with alpha = a + c f_j^2 and
+    beta = b + 2 i zeta c f_j, and D = -(f - p)(f + conj p), p = f_j (sqrt(1 - zeta^2) + i zeta).
+    """
+    rows, modes = numerators.shape[0], numerators.shape[1]
+    poles = np.empty(fj.shape, np.complex128)
+    roots = np.empty(fj.shape)
+    for q in range(fj.shape[0]):
+        for k in range(modes):
+            roots[q, k] = np.sqrt(1.0 - zeta[q, k] * zeta[q, k])
+            poles[q, k] = fj[q, k] * complex(roots[q, k], zeta[q, k])
+    residues = np.empty((rows, modes), np.complex128)
+    c_sum = np.zeros(rows, np.complex128)
+    for r in range(rows):
+        q = 0 if fj.shape[0] == 1 else r
+        for k in range(modes):
+            a, b, c = numerators[r, k, 0], numerators[r, k, 1], numerators[r, k, 2]
+            alpha = a + c * fj[q, k] * fj[q, k]
+            beta = b + 2j * zeta[q, k] * c * fj[q, k]
+            residues[r, k] = -(alpha + beta * poles[q, k]) / (2.0 * fj[q, k] * roots[q, k])
+            c_sum[r] += c
+    return c_sum, poles, residues
 
 
 @numba.njit(cache=True, nogil=True)
