@@ -10,6 +10,7 @@ Node processes get PYTHONFAULTHANDLER, so that a crash prints the Python stacks.
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import os
 from pathlib import Path
@@ -167,14 +168,30 @@ def child_env() -> dict:
             'PYTHONFAULTHANDLER': '1'}
 
 
+_STARTED: list[subprocess.Popen] = []
+
+
+@atexit.register
+def _kill_leftovers() -> None:
+    for popen in _STARTED:
+        if popen.poll() is None:
+            popen.kill()
+            popen.wait()
+
+
 class Process:
-    """A subprocess (a node, a launcher, a tool) with its output captured to a file."""
+    """
+    A subprocess (a node, a launcher, a tool) with its output captured to a file.
+
+    One that a failed test left running is killed, by its PID, when the test session ends.
+    """
 
     def __init__(self, command: list[str], log_path: Path):
         self.log_path = log_path
         self._log = open(log_path, 'w')
         self.popen = subprocess.Popen(command, stdout=self._log, stderr=subprocess.STDOUT,
                                       stdin=subprocess.DEVNULL, env=child_env(), cwd=ROOT)
+        _STARTED.append(self.popen)
 
     @property
     def pid(self) -> int:

@@ -240,6 +240,7 @@ def test_signal_during_a_sweep_stops_the_node_cleanly(tmp_path, context, sig):
         assert time.monotonic() - started < 5.0
     finally:
         client.close()
+        process.stop(signal.SIGKILL)                 # a no-op once it has exited
     assert 'Traceback' not in process.output()
 
 

@@ -641,3 +641,12 @@ def _grid_resolution_notes(grid: np.ndarray, coupled_freq: np.ndarray, damping: 
     return [f'freq_hz spacing {spacing[j]:.3g} Hz near the {inside[j]:.4g} Hz resonance is '
             f'coarser than half its half-power width {widths[j]:.3g} Hz: PSD peaks are '
             'under-resolved (RMS values are exact and unaffected)']
+
+
+def warm_up() -> None:
+    """Load the compiled kernels now (compiling them on first use), not at the first request."""
+    modes = solve_coupled(np.array([10.0]), np.array([1.0]), np.ones((1, 1)), np.ones(1), 1.0,
+                          5.0)
+    pair = component_transfer(modes, Damping.constant(DEFAULT_DAMPING_RATIO), 'modal', 5.0)
+    pair(np.array([1.0, 2.0]))
+    spectral_moments(pair, PsdSpec(np.array([1.0, 20.0]), np.array([1.0, 1.0])), (0, 2))

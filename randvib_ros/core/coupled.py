@@ -20,11 +20,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from randvib_ros.core.damping import Damping
 from randvib_ros.core.errors import InputError, show
-from randvib_ros.core.secular import solve_batch
+from randvib_ros.core.secular import solve_one
 from randvib_ros.core.spectral import ModalTransfer
 
 METHODS = ('modal', 'paper', 'receptance')
@@ -133,35 +134,87 @@ def solve_coupled(structure_freq_hz: np.ndarray, mount_shapes: np.ndarray,
     if mass.shape != fc.shape:
         mass, fc = np.broadcast_arrays(mass, fc)
     shape, n = mass.shape, len(phi)
-    flat_mass, flat_fc = mass.reshape(-1), fc.reshape(-1)
+    flat_mass = np.ascontiguousarray(mass, float).reshape(-1)
+    flat_fc = np.ascontiguousarray(fc, float).reshape(-1)
+    rigid = np.ascontiguousarray(rigid_motion, float)
     # The secular solver's order: the component's pole 0 first, then the modes ascending.
     order = np.argsort(lam)
     diagonal = np.concatenate([[0.0], lam[order]])
-    z = np.empty((len(flat_mass), n + 1))
-    z[:, 0] = -1.0
-    z[:, 1:] = np.sqrt(flat_mass)[:, None] * phi[order]
     projections = np.zeros((2 + participation.shape[1], n + 1))
     projections[0, 0] = 1.0                                             # V_s
     projections[1, 1:] = phi[order]                                     # phi^T V_q
     projections[2:, 1:] = participation[order].T                        # (V_q^T l R)^T
-    eigenvalues, projected, solved = solve_batch(diagonal, z, flat_fc**2, projections)
+    fields = _coupled_batch(diagonal, projections, rigid, flat_mass, flat_fc)
+    solved = fields[-1]
     if not solved.all():
         rest = ~solved
-        eigenvalues[rest], projected[rest] = _dense_solution(
-            lam, phi, participation, flat_mass[rest], flat_fc[rest])
-    eigenvalues = eigenvalues.reshape(shape + (n + 1,))
-    projected = projected.reshape(shape + projected.shape[1:])
-    v_s, mount, forcing = projected[..., 0, :], projected[..., 1, :], projected[..., 2:, :]
-    root_m = np.sqrt(mass)[..., None]
-    rigid = np.asarray(rigid_motion, float)
-    participation_l = -(forcing + rigid[:, None] * (root_m * v_s)[..., None, :])
-    return CoupledModes(
-        frequencies_hz=np.sqrt(eigenvalues),
-        participation=participation_l,
-        mount_shapes=mount,
-        delta_shapes=v_s / root_m - mount,
-        rigid_motion=rigid,
-    )
+        values, projected = _dense_solution(lam, phi, participation, flat_mass[rest],
+                                            flat_fc[rest])
+        for field, dense in zip(fields, _coupled_fields(values, projected, flat_mass[rest],
+                                                        rigid)):
+            field[rest] = dense
+    freq, participation_l, mount, delta = (field.reshape(shape + field.shape[1:])
+                                           for field in fields[:-1])
+    return CoupledModes(frequencies_hz=freq, participation=participation_l,
+                        mount_shapes=mount, delta_shapes=delta, rigid_motion=rigid)
+
+
+@numba.njit(cache=True, nogil=True)
+def _fields_of_one(values, projected, mass, rigid, freq, participation, mount, delta):
+    """
+    One component's CoupledModes fields from its eigenvalues [Hz^2] and projections.
+
+    projected rows: V_s, phi^T V_q, then V_q^T l R per input (see `solve_coupled`).
+    """
+    root_m = np.sqrt(mass)
+    for j in range(len(values)):
+        freq[j] = np.sqrt(values[j])
+        v_s = projected[0, j]
+        mount[j] = projected[1, j]
+        delta[j] = v_s / root_m - projected[1, j]
+        for k in range(len(rigid)):
+            participation[k, j] = -(projected[2 + k, j] + rigid[k] * root_m * v_s)
+
+
+@numba.njit(cache=True, nogil=True)
+def _coupled_fields(values, projected, mass, rigid):
+    """`_fields_of_one` for (P, N+1) eigenvalues and (P, 2 + n_inputs, N+1) projections."""
+    count, n = values.shape
+    freq, mount, delta = np.empty((count, n)), np.empty((count, n)), np.empty((count, n))
+    participation = np.empty((count, len(rigid), n))
+    for p in range(count):
+        _fields_of_one(values[p], projected[p], mass[p], rigid, freq[p], participation[p],
+                       mount[p], delta[p])
+    return freq, participation, mount, delta
+
+
+@numba.njit(cache=True, nogil=True)
+def _coupled_batch(diagonal, projections, rigid, mass, fc):
+    """
+    Each component's CoupledModes fields by the secular solver, and whether it was solved.
+
+    Returns frequencies [Hz], L_j, mount and delta shapes, and a mask: False where the
+    matrix needs deflation (those rows are left undefined).
+    """
+    count, n = len(mass), len(diagonal)
+    freq, mount, delta = np.empty((count, n)), np.empty((count, n)), np.empty((count, n))
+    participation = np.empty((count, len(rigid), n))
+    solved = np.empty(count, np.bool_)
+    z = np.empty(n)
+    values = np.empty(n)
+    projected = np.empty((projections.shape[0], n))
+    scratch = np.empty((n, n))
+    for p in range(count):
+        root_m = np.sqrt(mass[p])
+        z[0] = -1.0                                       # u = (-1, sqrt(m_c) phi), sorted
+        for i in range(1, n):
+            z[i] = root_m * projections[1, i]
+        solved[p] = solve_one(diagonal, z, fc[p] * fc[p], projections, values, projected,
+                              scratch)
+        if solved[p]:
+            _fields_of_one(values, projected, mass[p], rigid, freq[p], participation[p],
+                           mount[p], delta[p])
+    return freq, participation, mount, delta, solved
 
 
 def _dense_solution(lam: np.ndarray, phi: np.ndarray, participation: np.ndarray,

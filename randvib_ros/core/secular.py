@@ -96,8 +96,14 @@ def _root(d, z2, rho, k):
 
 
 @numba.njit(cache=True, nogil=True)
-def _solve_one(d, z, rho, projections, values, out, delta):
-    """Eigenvalues into `values`, projections (rows of `projections`) of the vectors into `out`."""
+def solve_one(d, z, rho, projections, values, out, delta):
+    """
+    One matrix D + rho z z^T: eigenvalues into `values`, projections into `out`.
+
+    `out[r, k]` = projections[r]^T v_k; `z` is overwritten, `delta` (n, n) is scratch.
+    Returns False, leaving the outputs undefined, when the matrix needs deflation or a root
+    did not converge.
+    """
     n = len(d)
     z2 = z * z
     scale = max(d[n - 1], rho * z2.sum())
@@ -168,11 +174,7 @@ def solve_batch(d, z, rho, projections):
     solved = np.empty(count, np.bool_)
     delta = np.empty((n, n))
     for p in range(count):
-        solved[p] = _solve_one(d, z[p].copy(), rho[p], projections, values[p], projected[p],
-                               delta)
+        solved[p] = solve_one(d, z[p].copy(), rho[p], projections, values[p], projected[p],
+                              delta)
     return values, projected, solved
 
-
-def warm_up() -> None:
-    """Load the compiled kernel now (compile it on first use), not at the first real call."""
-    solve_batch(np.array([0.0, 1.0]), np.array([[-1.0, 0.5]]), np.array([1.0]), np.eye(2))

@@ -58,9 +58,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.service_introspection import ServiceIntrospectionState
 
 from randvib_ros import __version__
-from randvib_ros.core.analysis import RandvibWarning, evaluate_component
+from randvib_ros.core.analysis import RandvibWarning, evaluate_component, warm_up
 from randvib_ros.core.errors import RandvibError
-from randvib_ros.core.secular import warm_up
 from randvib_ros.core.sweep import SweepCancelled, sweep_component
 from randvib_ros.node.convert import (
     goal_to_kwargs,
