@@ -8,11 +8,12 @@ must come back ``success: true`` with a finite sigma within ``--timeout`` second
 else counts as a failed call (requests are not resent, so a lost one counts). Meanwhile the
 node's resident memory (VmRSS from /proc) is sampled against the number of calls answered.
 
-Reported: failed calls, latency percentiles, throughput, RSS at start (node idle, before the
-first call), after the warm-up (`--warmup` of the calls) and at the end, the least-squares
-slope of RSS against calls after the warm-up [kB per 1000 calls], and the node's exit
-status after SIGINT. Memory is flat when the growth after the warm-up is within the noise of
-the samples (the slope times the calls is small next to the samples' spread).
+Reported: failed calls, latency percentiles (overall, and over each client's first and last
+tenth of calls), throughput, RSS at start (node idle, before the first call), after the
+warm-up (`--warmup` of the calls) and at the end, the least-squares slope of RSS against
+calls after the warm-up [kB per 1000 calls], and the node's exit status after SIGINT.
+Memory is flat when the growth after the warm-up is within the noise of the samples (the
+slope times the calls is small next to the samples' spread).
 
 Usage::
 
@@ -175,12 +176,15 @@ def run(calls: int, clients: int, timeout_s: float, warmup: float, sample_s: flo
         samples.append((wall, done.value, rss_kb(node.pid)))
         for worker in workers:
             worker.join(timeout=30)
-        latencies = []
+        latencies, first, last = [], [], []      # all calls; each client's first, last tenth
         failures = []
         for _, data, failed in collected:
             part = array.array('d')
             part.frombytes(data)
             latencies.extend(part)
+            tenth = max(1, len(part) // 10)
+            first.extend(part[:tenth])
+            last.extend(part[-tenth:])
             failures.extend(failed)
         after = [s for s in samples if s[1] >= warmup * calls]
         rss_warm = after[0][2] if after else samples[-1][2]
@@ -196,6 +200,10 @@ def run(calls: int, clients: int, timeout_s: float, warmup: float, sample_s: flo
             'latency_ms': {name: 1e3 * percentile(latencies, q) for name, q in
                            (('p50', 50), ('p90', 90), ('p99', 99), ('p99.9', 99.9),
                             ('max', 100))},
+            'latency_ms_first_tenth': {name: 1e3 * percentile(first, q) for name, q in
+                                       (('p50', 50), ('p99', 99))},
+            'latency_ms_last_tenth': {name: 1e3 * percentile(last, q) for name, q in
+                                      (('p50', 50), ('p99', 99))},
             'rss_kb': {'start': rss_start, 'after_warmup': rss_warm, 'end': samples[-1][2],
                        'max': max(s[2] for s in samples)},
             'rss_slope_kb_per_1000_calls': 1000 * fit,
@@ -251,6 +259,10 @@ def main(argv=None) -> int:
           f"{outcome['wall_s']:.1f} s ({outcome['calls_per_s']:.0f}/s), "
           f"{outcome['failed_calls']} failed; latency p50 {lat['p50']:.2f} ms, "
           f"p99 {lat['p99']:.2f} ms, max {lat['max']:.1f} ms")
+    head, tail = outcome['latency_ms_first_tenth'], outcome['latency_ms_last_tenth']
+    print(f"latency of the first tenth of the calls p50 {head['p50']:.2f} ms, p99 "
+          f"{head['p99']:.2f} ms; of the last tenth p50 {tail['p50']:.2f} ms, p99 "
+          f"{tail['p99']:.2f} ms")
     print(f"node RSS start {rss['start']} kB, after warm-up {rss['after_warmup']} kB, "
           f"end {rss['end']} kB (max {rss['max']}); slope after warm-up "
           f"{outcome['rss_slope_kb_per_1000_calls']:.2f} kB per 1000 calls, residual spread "

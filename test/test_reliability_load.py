@@ -38,14 +38,19 @@ def test_concurrent_clients_no_failed_call(tmp_path, record_property):
     rss = figures['rss_kb']
     assert rss['end'] < rss['start'] + 100_000, rss         # no runaway growth in 1000 calls
     latency = figures['latency_ms']
+    head, tail = figures['latency_ms_first_tenth'], figures['latency_ms_last_tenth']
     for name in ('calls_per_s', 'wall_s'):
         record_property(name, figures[name])
     record_property('latency_p99_ms', latency['p99'])
+    record_property('latency_p99_first_tenth_ms', head['p99'])
+    record_property('latency_p99_last_tenth_ms', tail['p99'])
     record_property('rss_start_kb', rss['start'])
     record_property('rss_end_kb', rss['end'])
     warnings.warn(LoadReport(
         f"load: {figures['calls']} calls from {CLIENTS} client processes, "
         f"{figures['failed_calls']} failed, {figures['calls_per_s']:.0f} calls/s; latency "
         f"p50 {latency['p50']:.1f} ms, p99 {latency['p99']:.1f} ms, max {latency['max']:.0f} "
-        f"ms; node RSS start {rss['start'] / 1024:.1f} MiB, end {rss['end'] / 1024:.1f} MiB"),
+        f"ms (p99 {head['p99']:.1f} ms over the first tenth of the calls, {tail['p99']:.1f} ms "
+        f"over the last); node RSS start {rss['start'] / 1024:.1f} MiB, end "
+        f"{rss['end'] / 1024:.1f} MiB"),
         stacklevel=1)
