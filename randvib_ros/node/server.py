@@ -172,7 +172,7 @@ class RandvibNode(Node):
         self._model_info = None
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self._recording_status: tuple[bytes, str] | None = None
-        self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_recording_status)
+        self._diagnostics_timer = None                     # only while there is a status
         self._recorder = NodeRecorder(
             self._report_recording_fault, EvaluateComponent,
             service_event_topic(self._evaluate_srv.service_name))
@@ -275,6 +275,12 @@ class RandvibNode(Node):
 
     def _set_recording_status(self, level: bytes | None, text: str = '') -> None:
         self._recording_status = None if level is None else (level, text)
+        if level is None and self._diagnostics_timer is not None:
+            self.destroy_timer(self._diagnostics_timer)
+            self._diagnostics_timer = None
+        elif level is not None and self._diagnostics_timer is None:
+            self._diagnostics_timer = self.create_timer(DIAGNOSTICS_PERIOD_S,
+                                                        self._publish_recording_status)
         self._publish_recording_status()
 
     def _publish_recording_status(self) -> None:
