@@ -137,11 +137,11 @@ class Client:
             self.executor.spin_once(timeout_sec=0.05)
         return bool(condition())
 
-    def latest(self, message_type, topic: str, timeout_s: float = TIMEOUT_S, qos=None):
-        """Subscribe to `topic` now (transient-local unless `qos`); the first message delivered."""
+    def latest(self, message_type, topic: str, timeout_s: float = TIMEOUT_S):
+        """Subscribe transient-local to `topic` now; the first message delivered."""
         got = []
         subscription = self.node.create_subscription(message_type, topic, got.append,
-                                                     latched_qos() if qos is None else qos)
+                                                     latched_qos())
         try:
             assert self.spin_until(lambda: got, timeout_s), f'nothing on {topic}'
         finally:

@@ -321,7 +321,7 @@ def test_unwritable_log_folder_keeps_the_node_serving(tmp_path, context):
         for fc in (60.0, 70.0):
             assert client.call(**dict(CALLS[0], hard_mounted_frequency=fc)).success
         # The fault happened at start-up; a monitor started later still sees it.
-        diagnostic = client.latest(DiagnosticArray, '/diagnostics', qos=10).status[0]
+        diagnostic = client.latest(DiagnosticArray, '/diagnostics').status[0]
     finally:
         client.close()
     assert process.stop(signal.SIGINT) == 0, process.output()

@@ -90,9 +90,6 @@ REQUEST_QUEUE_DEPTH = 256
 """Evaluate requests the service holds while it computes. ROS's default of 10 silently drops
 the oldest requests, which then never get an answer, as soon as more than 10 clients wait."""
 
-DIAGNOSTICS_PERIOD_S = 1.0
-"""Interval at which the recording's state is republished on /diagnostics [s]."""
-
 SHUTDOWN_POLL_S = 0.2
 """How often the node checks that its context is still valid [s] (see `_wake_on_shutdown`)."""
 
@@ -170,9 +167,11 @@ class RandvibNode(Node):
             EvaluateComponent, '~/evaluate_component', self.on_evaluate,
             qos_profile=service_qos(), callback_group=self.evaluate_group)
         self._model_info = None
-        self._diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        # Transient-local, so that a monitor started later still gets the last status; a
+        # volatile subscriber (rqt_robot_monitor, diagnostic_aggregator) matches it too.
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics',
+                                                      latched_qos())
         self._recording_status: tuple[bytes, str] | None = None
-        self._diagnostics_timer = None                     # only while there is a status
         self._recorder = NodeRecorder(
             self._report_recording_fault, EvaluateComponent,
             service_event_topic(self._evaluate_srv.service_name))
@@ -257,7 +256,8 @@ class RandvibNode(Node):
             if before is not None:
                 self._recorder.stop()
                 self.get_logger().info(f'recording to {before.path} stopped')
-                self._set_recording_status(None)
+                self._set_recording_status(DiagnosticStatus.OK,
+                                           f'recording to {before.path} stopped')
             return
         initial = []
         if self._model_info is not None:
@@ -273,22 +273,17 @@ class RandvibNode(Node):
         self.get_logger().error(text)
         self._set_recording_status(DiagnosticStatus.ERROR, text)
 
-    def _set_recording_status(self, level: bytes | None, text: str = '') -> None:
-        self._recording_status = None if level is None else (level, text)
-        if level is None and self._diagnostics_timer is not None:
-            self.destroy_timer(self._diagnostics_timer)
-            self._diagnostics_timer = None
-        elif level is not None and self._diagnostics_timer is None:
-            self._diagnostics_timer = self.create_timer(DIAGNOSTICS_PERIOD_S,
-                                                        self._publish_recording_status)
+    def _set_recording_status(self, level: bytes, text: str) -> None:
+        self._recording_status = (level, text)
         self._publish_recording_status()
 
     def _publish_recording_status(self) -> None:
         """
         The recording's state as diagnostic_msgs/DiagnosticArray on /diagnostics.
 
-        Published on every change and every `DIAGNOSTICS_PERIOD_S`, as diagnostic_updater
-        does, so that a monitor started later still sees a fault.
+        Published on every change, transient-local: a monitor started later still gets the
+        last one (a fault at start-up, say). No periodic republishing: in load tests a 1 Hz
+        timer on the worker pool went with 1-2 evaluate requests in 1e5 never answered.
         """
         if self._recording_status is None:
             return
