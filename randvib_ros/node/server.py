@@ -282,8 +282,8 @@ class RandvibNode(Node):
         The recording's state as diagnostic_msgs/DiagnosticArray on /diagnostics.
 
         Published on every change, transient-local: a monitor started later still gets the
-        last one (a fault at start-up, say). No periodic republishing: in load tests a 1 Hz
-        timer on the worker pool went with 1-2 evaluate requests in 1e5 never answered.
+        last one (a fault at start-up, say), so no periodic republishing is needed and an
+        idle node has no timer to wake it.
         """
         if self._recording_status is None:
             return
