@@ -32,6 +32,10 @@ class ModalTransfer:
     """
     A rational transfer function in modal form, possibly a batch of them.
 
+    It is a real system's transfer, H(-f) = conj H(f), as every response of a damped
+    structure to base motion is: h0, a_j and c_j real, b_j imaginary. The closed-form
+    moments rely on it (`pole_residue`).
+
     Attributes
     ----------
     constant : (...,) complex
