@@ -7,18 +7,26 @@ import pytest
 
 from randvib_ros.core.analysis import resolve_placement
 from randvib_ros.core.coupled import _dense_solution, solve_coupled
-from randvib_ros.core.secular import solve_batch
+from randvib_ros.core.secular import solve_one
 
 
 def dense(d, z, rho):
     return np.linalg.eigh(np.diag(d) + rho * np.outer(z, z))
 
 
+def solve(d, z, rho, projections):
+    """`solve_one` on one matrix: (eigenvalues, projections, solved)."""
+    n = len(d)
+    values, projected = np.empty(n), np.empty((len(projections), n))
+    solved = solve_one(d, z.copy(), rho, projections, values, projected, np.empty((n, n)))
+    return values, projected, solved
+
+
 def full_vectors(d, z, rho):
     """Every eigenvector (identity projections) of one matrix: (values, V) with V[:, k]."""
-    values, projected, solved = solve_batch(d, z[None, :], np.array([rho]), np.eye(len(d)))
-    assert solved[0]
-    return values[0], projected[0]
+    values, projected, solved = solve(d, z, rho, np.eye(len(d)))
+    assert solved
+    return values, projected
 
 
 def needs_deflation(d, z, rho):
@@ -37,7 +45,7 @@ def test_eigen_pairs_equal_a_dense_solution_and_are_orthonormal(n, log_rho, log_
     z = rng.normal(size=n) * 10**log_z
     rho = 10**log_rho
     if needs_deflation(d, z, rho):
-        assert not solve_batch(d, z[None, :], np.array([rho]), np.eye(n))[2][0]
+        assert not solve(d, z, rho, np.eye(n))[2]
         return
     values, vectors = full_vectors(d, z, rho)
     expected_values, _ = dense(d, z, rho)
@@ -75,8 +83,8 @@ def test_matrices_that_need_deflation_are_handed_back(case):
         z[2] = 0.0
     else:
         d[2] = d[1]
-    _, _, solved = solve_batch(d, z[None, :], np.array([2.0]), np.eye(4))
-    assert not solved[0]
+    _, _, solved = solve(d, z, 2.0, np.eye(4))
+    assert not solved
 
 
 def test_a_mode_without_motion_at_the_mount_is_solved_densely():

@@ -1,5 +1,5 @@
 """
-Eigen-solutions of diagonal-plus-rank-one matrices D + rho z z^T, many at once, compiled.
+Eigen-solutions of diagonal-plus-rank-one matrices D + rho z z^T, compiled.
 
 The coupled eigenproblem of a component on one DOF is such a matrix (`coupled.solve_coupled`).
 Its eigenvalues are the roots of the secular equation
@@ -140,41 +140,3 @@ def solve_one(d, z, rho, projections, values, out, delta):
                 total += projections[p, i] * delta[k, i]
             out[p, k] = total * inv
     return True
-
-
-@numba.njit(cache=True, nogil=True)
-def solve_batch(d, z, rho, projections):
-    """
-    Eigenvalues and eigenvector projections of D + rho_p z_p z_p^T for each matrix p.
-
-    Parameters
-    ----------
-    d : (n,) float
-        Diagonal, strictly increasing.
-    z : (P, n) float
-        Rank-one vector of each matrix.
-    rho : (P,) float
-        Positive weight of each matrix.
-    projections : (m, n) float
-        Vectors c; the result holds c^T v for every eigenvector v.
-
-    Returns
-    -------
-    values : (P, n) float
-        Eigenvalues, ascending.
-    projected : (P, m, n) float
-        c_r^T v_k of each matrix's eigenvector k.
-    solved : (P,) bool
-        False where the matrix needs deflation or did not converge (rows left undefined).
-
-    """
-    count, n = z.shape
-    values = np.empty((count, n))
-    projected = np.empty((count, projections.shape[0], n))
-    solved = np.empty(count, np.bool_)
-    delta = np.empty((n, n))
-    for p in range(count):
-        solved[p] = solve_one(d, z[p].copy(), rho[p], projections, values[p], projected[p],
-                              delta)
-    return values, projected, solved
-
