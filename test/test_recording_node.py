@@ -351,6 +351,9 @@ def test_full_disk_mid_run_keeps_the_node_serving(tmp_path, context):
     client.node.create_subscription(DiagnosticArray, '/diagnostics', diagnostics.append, 10)
     try:
         client.wait_ready()
+        # The latched messages' chunk reaches the disk first, whatever the discovery time: the
+        # evaluations' chunk is then the one that the size limit cuts.
+        client.spin_for(FLUSH_PERIOD_S + 0.3)
         for k in range(12):
             assert client.call(**dict(CALLS[0], hard_mounted_frequency=60.0 + k)).success
             client.spin_for(0.15)
