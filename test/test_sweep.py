@@ -30,24 +30,30 @@ def test_batch_equals_single_point_path(truss, method, psd_name):
         assert grid.miles_sigma[i, j] == pytest.approx(single.miles_sigma, rel=1e-12)
 
 
-def test_chunking_does_not_change_numbers(truss, paper_psd, monkeypatch):
+@pytest.mark.parametrize('workers', [1, 2])
+def test_chunking_does_not_change_numbers(truss, paper_psd, monkeypatch, workers):
     import randvib_ros.core.sweep as sweep
 
     where = resolve_placement(truss, paper_psd, node_id=8, direction='x')
     masses, fc = np.full(len(FC), 0.5), FC
     whole = component_mean_squares(where, paper_psd, masses, fc)
     monkeypatch.setattr(sweep, 'CHUNK_BYTES', 1)          # one point per chunk
+    monkeypatch.setattr(sweep, 'WORKERS', workers)
+    monkeypatch.setattr(sweep, 'MIN_POINTS_PER_WORKER', 1)
     calls = []
     parts = component_mean_squares(where, paper_psd, masses, fc,
                                    progress=lambda d, t: calls.append((d, t)) or True)
     np.testing.assert_allclose(parts, whole, rtol=1e-13)
-    assert calls[-1] == (len(FC), len(FC)) and len(calls) == len(FC)
+    assert calls == [(k, len(FC)) for k in range(1, len(FC) + 1)]   # in order, every chunk
 
 
-def test_progress_can_cancel(truss, paper_psd, monkeypatch):
+@pytest.mark.parametrize('workers', [1, 2])
+def test_progress_can_cancel(truss, paper_psd, monkeypatch, workers):
     import randvib_ros.core.sweep as sweep
 
     monkeypatch.setattr(sweep, 'CHUNK_BYTES', 1)
+    monkeypatch.setattr(sweep, 'WORKERS', workers)
+    monkeypatch.setattr(sweep, 'MIN_POINTS_PER_WORKER', 1)
     with pytest.raises(SweepCancelled, match='sweep cancelled after 3 of 69 points'):
         sweep_component(truss, paper_psd, fc_hz=FC, mu=MU, node_id=8, direction='x',
                         progress=lambda done, total: done < 3)

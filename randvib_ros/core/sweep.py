@@ -156,17 +156,19 @@ def component_mean_squares(placement: Placement, psd: PsdSpec, component_mass, f
     # `workers` chunks are in flight, which keeps the working memory within CHUNK_BYTES.
     with ThreadPoolExecutor(workers) as pool:
         pending = deque()
+
+        def finish_oldest() -> None:
+            part, future = pending.popleft()
+            future.result()
+            report(part)
+
         try:
             for part in parts:
                 pending.append((part, pool.submit(run, part)))
                 if len(pending) >= workers:
-                    done_part, future = pending.popleft()
-                    future.result()
-                    report(done_part)
+                    finish_oldest()
             while pending:
-                done_part, future = pending.popleft()
-                future.result()
-                report(done_part)
+                finish_oldest()
         finally:
             for _, future in pending:
                 future.cancel()

@@ -171,7 +171,6 @@ class RandvibNode(Node):
         # volatile subscriber (rqt_robot_monitor, diagnostic_aggregator) matches it too.
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics',
                                                       latched_qos())
-        self._recording_status: tuple[bytes, str] | None = None
         self._recorder = NodeRecorder(
             self._report_recording_fault, EvaluateComponent,
             service_event_topic(self._evaluate_srv.service_name))
@@ -256,8 +255,8 @@ class RandvibNode(Node):
             if before is not None:
                 self._recorder.stop()
                 self.get_logger().info(f'recording to {before.path} stopped')
-                self._set_recording_status(DiagnosticStatus.OK,
-                                           f'recording to {before.path} stopped')
+                self._publish_recording_status(DiagnosticStatus.OK,
+                                               f'recording to {before.path} stopped')
             return
         initial = []
         if self._model_info is not None:
@@ -266,18 +265,14 @@ class RandvibNode(Node):
                              metadata=self._metadata())
         if self._recorder.active:
             self.get_logger().info(f'recording to {config.path}')
-            self._set_recording_status(DiagnosticStatus.OK, f'recording to {config.path}')
+            self._publish_recording_status(DiagnosticStatus.OK, f'recording to {config.path}')
 
     def _report_recording_fault(self, text: str) -> None:
         """A recording fault: on the node's log and as an ERROR on /diagnostics."""
         self.get_logger().error(text)
-        self._set_recording_status(DiagnosticStatus.ERROR, text)
+        self._publish_recording_status(DiagnosticStatus.ERROR, text)
 
-    def _set_recording_status(self, level: bytes, text: str) -> None:
-        self._recording_status = (level, text)
-        self._publish_recording_status()
-
-    def _publish_recording_status(self) -> None:
+    def _publish_recording_status(self, level: bytes, text: str) -> None:
         """
         The recording's state as diagnostic_msgs/DiagnosticArray on /diagnostics.
 
@@ -285,9 +280,6 @@ class RandvibNode(Node):
         last one (a fault at start-up, say), so no periodic republishing is needed and an
         idle node has no timer to wake it.
         """
-        if self._recording_status is None:
-            return
-        level, text = self._recording_status
         config = self._recorder.config
         status = DiagnosticStatus(
             level=level, name=f'{self.get_name()}: recording', message=text,
