@@ -66,11 +66,13 @@ def test_bad_model_or_psd_file_at_start_up_exits_2_with_one_line(tmp_path):
     for name, (parameter, value, _) in cases.items():
         command = node_command('-r', f'__ns:=/fault_{len(running)}', '-p',
                                f'{parameter}:={value}')
-        # These nodes never talk: UDP only, so that eleven starting at once do not race for
-        # Fast DDS shared-memory ports (one of them once died there with SIGSEGV).
+        # These nodes never talk, so they discover nobody and use no shared memory: in a
+        # busy domain, one of eleven starting and stopping at once now and then died with
+        # SIGSEGV inside Fast DDS (2 runs in about 14), before or after exiting with 2.
         running[name] = subprocess.Popen(command, stdout=subprocess.PIPE,
                                          stderr=subprocess.PIPE, stdin=subprocess.DEVNULL,
                                          env={**child_env(),
+                                              'ROS_AUTOMATIC_DISCOVERY_RANGE': 'OFF',
                                               'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'},
                                          cwd=ROOT, text=True)
     outcomes = {}
@@ -86,7 +88,7 @@ def test_bad_model_or_psd_file_at_start_up_exits_2_with_one_line(tmp_path):
     for name, (status, out, err) in outcomes.items():
         parameter, value, reason = cases[name]
         lines = err.strip().splitlines()
-        assert status == EXIT_BAD_PARAMETERS, (name, status, err[:2500])   # a crash: its stack
+        assert status == EXIT_BAD_PARAMETERS, f'{name}: exit {status}\n{err[:4000]}'
         assert 'Traceback' not in err + out, (name, err[-2000:])
         assert len(lines) == 1, (name, lines)
         assert lines[0].startswith(f'randvib_node: error: {reason}'), (name, lines[0])
