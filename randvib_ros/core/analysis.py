@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 import math
 import threading
 import warnings
@@ -13,6 +14,7 @@ import numpy as np
 
 from randvib_ros.core.coupled import (
     METHODS,
+    CoupledSystem,
     bare_transfer,
     component_transfer,
     solve_coupled,
@@ -28,7 +30,6 @@ from randvib_ros.core.spectral import (
     ModalTransfer,
     spectral_moment,
     spectral_moments,
-    squared_magnitude,
 )
 
 POINTS_PER_OCTAVE = 48
@@ -105,6 +106,11 @@ class Placement:
         """(frequencies [Hz], mount shapes, participation, rigid motion) of the kept modes."""
         return (self.structure_freq_hz, self.mount_shapes, self.participation,
                 self.rigid_motion)
+
+    @cached_property
+    def coupled_system(self) -> CoupledSystem:
+        """The structure's side of the coupled eigenproblem here, formed once."""
+        return CoupledSystem.of(*self.structure)
 
 
 @dataclass(frozen=True)
@@ -270,8 +276,7 @@ class BareResponse:
 
     def psd_at(self, freq_hz: float, base_psd: PsdSpec) -> float:
         """Its PSD at one frequency `freq_hz` [Hz] under `base_psd` [(m/s^2)^2/Hz]."""
-        value = self.transfer(freq_hz)
-        return float(squared_magnitude(value).sum() * base_psd(freq_hz))
+        return float(self.transfer.power(freq_hz).sum() * base_psd(freq_hz))
 
 
 class PlacementCache:
@@ -370,14 +375,14 @@ def validate_components(model: ModalModel, psd: PsdSpec, *, hard_mounted_frequen
     if mass_given:
         mass = _finite_positive(component_mass, 'component_mass', '[kg]')
         ratio = mass / total
-        if (ratio > MAX_MASS_RATIO).any():
+        if _any(ratio > MAX_MASS_RATIO):
             require(False, 'component_mass',
                     f'be at most {MAX_MASS_RATIO:g} x the structure mass ({total:.4g} kg)',
                     _first(mass, ratio > MAX_MASS_RATIO))
     else:
         ratio = _finite_positive(mass_ratio, 'mass_ratio', '[-]', MAX_MASS_RATIO)
         mass = ratio * total
-    if (ratio < MIN_MASS_RATIO).any():
+    if _any(ratio < MIN_MASS_RATIO):
         field, value = (('component_mass', mass) if mass_given else ('mass_ratio', ratio))
         require(False, field, f'be at least {MIN_MASS_RATIO:g} x the structure mass '
                 f'({MIN_MASS_RATIO * total:.4g} kg): a lighter component does not load it',
@@ -386,7 +391,7 @@ def validate_components(model: ModalModel, psd: PsdSpec, *, hard_mounted_frequen
     f_min, f_max = model.frequency_range_hz
     fc_low, fc_high = f_min / FC_RANGE_FACTOR, f_max * FC_RANGE_FACTOR
     outside_model = (fc < fc_low) | (fc > fc_high)
-    if outside_model.any():
+    if _any(outside_model):
         require(False, 'hard_mounted_frequency',
                 f'lie within {FC_RANGE_FACTOR:g} x of the structure modes ({fc_low:.4g} to '
                 f'{fc_high:.4g} Hz): the component is rigid or isolated beyond, and double '
@@ -394,7 +399,7 @@ def validate_components(model: ModalModel, psd: PsdSpec, *, hard_mounted_frequen
     notes = []
     f_lo, f_hi = psd.band_hz
     outside = (fc < f_lo) | (fc > f_hi)
-    if outside.any():
+    if _any(outside):
         notes.append(f'hard_mounted_frequency {_first(fc, outside):g} Hz lies outside the PSD '
                      f"band {f_lo:g}-{f_hi:g} Hz: Miles' estimate is zero there")
     return mass, ratio, fc, notes
@@ -535,7 +540,7 @@ def coupled_transfers(case: ComponentCase) -> tuple:
     """
     where = case.placement
     fc = case.hard_mounted_frequency_hz
-    coupled = solve_coupled(*where.structure, case.component_mass, fc)
+    coupled = where.coupled_system.solve(case.component_mass, fc)
     if where.method == 'receptance':
         return tuple(ReceptanceTransfer(where.structure, where.damping, case.component_mass,
                                         fc, part) for part in ('component', 'mount')), coupled
@@ -551,7 +556,7 @@ def response_moment(transfer, psd: PsdSpec, order: int = 0) -> float:
 
 def _response_psd(transfer, grid: np.ndarray, input_psd: np.ndarray) -> np.ndarray:
     """Sum over the uncorrelated inputs (the last batch axis) of |H|^2 S on the grid."""
-    return squared_magnitude(transfer(grid)).sum(axis=-2) * input_psd
+    return transfer.power(grid).sum(axis=-2) * input_psd
 
 
 def _require_solvable(case: ComponentCase, **results) -> None:
@@ -568,10 +573,13 @@ def _require_solvable(case: ComponentCase, **results) -> None:
         if type(value) is float:                            # the usual scalar: no numpy
             if math.isfinite(value) and not (square and value < 0):
                 continue
+        else:
+            value = np.asarray(value, dtype=float)
+            # A finite sum means every element is finite: NaN and infinity propagate.
+            if math.isfinite(np.add.reduce(value, axis=None)) and not (
+                    square and value.min() < 0):
+                continue
         value = np.atleast_1d(np.asarray(value, dtype=float))
-        # A finite sum means every element is finite: NaN and infinity propagate.
-        if math.isfinite(np.add.reduce(value, axis=None)) and not (square and value.min() < 0):
-            continue
         bad = ~np.isfinite(value) | ((value < 0) if square else False)
         if bad.any():
             where = {'hard_mounted_frequency': case.hard_mounted_frequency_hz,
@@ -606,6 +614,11 @@ def _finite_positive(value, field: str, unit: str, upper: float | None = None) -
     if array.size == 0 or not np.all(ok):
         require(False, field, rule, _first(array, ~ok) if array.size else value)
     return array
+
+
+def _any(mask) -> bool:
+    """Whether a boolean array holds anywhere (a numpy scalar without the reduction)."""
+    return bool(mask) if mask.ndim == 0 else bool(mask.any())
 
 
 def _first(values: np.ndarray, mask: np.ndarray):

@@ -20,9 +20,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
+from randvib_ros.core.compiled import kernel
 from randvib_ros.core.damping import Damping
 from randvib_ros.core.errors import InputError, show
 from randvib_ros.core.secular import solve_one
@@ -128,38 +128,82 @@ def solve_coupled(structure_freq_hz: np.ndarray, mount_shapes: np.ndarray,
     L_j = -(V_q,j^T l R + sqrt(m_c) t V_s,j).
 
     """
-    phi = np.asarray(mount_shapes, float)
-    lam = np.asarray(structure_freq_hz, float) ** 2                   # Hz^2: 2 pi cancels
-    mass, fc = np.asarray(component_mass, float), np.asarray(component_freq_hz, float)
-    if mass.shape != fc.shape:
-        mass, fc = np.broadcast_arrays(mass, fc)
-    shape, n = mass.shape, len(phi)
-    flat_mass = np.ascontiguousarray(mass, float).reshape(-1)
-    flat_fc = np.ascontiguousarray(fc, float).reshape(-1)
-    rigid = np.ascontiguousarray(rigid_motion, float)
-    # The secular solver's order: the component's pole 0 first, then the modes ascending.
-    order = np.argsort(lam)
-    diagonal = np.concatenate([[0.0], lam[order]])
-    projections = np.zeros((2 + participation.shape[1], n + 1))
-    projections[0, 0] = 1.0                                             # V_s
-    projections[1, 1:] = phi[order]                                     # phi^T V_q
-    projections[2:, 1:] = participation[order].T                        # (V_q^T l R)^T
-    fields = _coupled_batch(diagonal, projections, rigid, flat_mass, flat_fc)
-    solved = fields[-1]
-    if not solved.all():
-        rest = ~solved
-        values, projected = _dense_solution(lam, phi, participation, flat_mass[rest],
-                                            flat_fc[rest])
-        for field, dense in zip(fields, _coupled_fields(values, projected, flat_mass[rest],
-                                                        rigid)):
-            field[rest] = dense
-    freq, participation_l, mount, delta = (field.reshape(shape + field.shape[1:])
-                                           for field in fields[:-1])
-    return CoupledModes(frequencies_hz=freq, participation=participation_l,
-                        mount_shapes=mount, delta_shapes=delta, rigid_motion=rigid)
+    return CoupledSystem.of(structure_freq_hz, mount_shapes, participation,
+                            rigid_motion).solve(component_mass, component_freq_hz)
 
 
-@numba.njit(cache=True, nogil=True)
+@dataclass(frozen=True)
+class CoupledSystem:
+    """
+    The structure's side of Eq. 12 at one mounting DOF, in the secular solver's form.
+
+    Formed once per mounting DOF (`of`) and shared by every component placed there
+    (`solve`, see `solve_coupled`).
+
+    Attributes
+    ----------
+    eigenvalues : (N,) float
+        Fixed-base eigenvalues f_j^2 [Hz^2] (2 pi cancels throughout).
+    mount_shapes : (N,) float
+        phi [kg^-1/2].
+    participation : (N, n_inputs) float
+        l R [kg^1/2].
+    rigid_motion : (n_inputs,) float
+        t [-].
+    diagonal : (N+1,) float
+        The secular solver's poles [Hz^2]: the component's 0 first, then the modes ascending.
+    projections : (2 + n_inputs, N+1) float
+        The rows projected on the eigenvectors, in that order: V_s, phi^T V_q, V_q^T l R.
+
+    """
+
+    eigenvalues: np.ndarray
+    mount_shapes: np.ndarray
+    participation: np.ndarray
+    rigid_motion: np.ndarray
+    diagonal: np.ndarray
+    projections: np.ndarray
+
+    @classmethod
+    def of(cls, structure_freq_hz, mount_shapes, participation, rigid_motion) -> CoupledSystem:
+        """The system of the kept modes [Hz, kg^-1/2, kg^1/2] and rigid motion [-]."""
+        phi = np.asarray(mount_shapes, float)
+        lam = np.asarray(structure_freq_hz, float) ** 2
+        participation = np.asarray(participation, float)
+        order = np.argsort(lam)
+        projections = np.zeros((2 + participation.shape[1], len(phi) + 1))
+        projections[0, 0] = 1.0                                         # V_s
+        projections[1, 1:] = phi[order]                                 # phi^T V_q
+        projections[2:, 1:] = participation[order].T                    # (V_q^T l R)^T
+        return cls(lam, phi, participation, np.ascontiguousarray(rigid_motion, float),
+                   np.concatenate([[0.0], lam[order]]), projections)
+
+    def solve(self, component_mass, component_freq_hz) -> CoupledModes:
+        """`solve_coupled` for components m_c [kg] with f_c [Hz] (broadcast together)."""
+        mass, fc = np.asarray(component_mass, float), np.asarray(component_freq_hz, float)
+        if mass.shape != fc.shape:
+            mass, fc = np.broadcast_arrays(mass, fc)
+        shape = mass.shape
+        flat_mass = np.ascontiguousarray(mass, float).reshape(-1)
+        flat_fc = np.ascontiguousarray(fc, float).reshape(-1)
+        rigid = self.rigid_motion
+        fields = _coupled_batch(self.diagonal, self.projections, rigid, flat_mass, flat_fc)
+        solved = fields[-1]
+        if not solved.all():
+            rest = ~solved
+            values, projected = _dense_solution(self.eigenvalues, self.mount_shapes,
+                                                self.participation, flat_mass[rest],
+                                                flat_fc[rest])
+            for field, dense in zip(fields, _coupled_fields(values, projected, flat_mass[rest],
+                                                            rigid)):
+                field[rest] = dense
+        freq, participation_l, mount, delta = (field.reshape(shape + field.shape[1:])
+                                               for field in fields[:-1])
+        return CoupledModes(frequencies_hz=freq, participation=participation_l,
+                            mount_shapes=mount, delta_shapes=delta, rigid_motion=rigid)
+
+
+@kernel
 def _fields_of_one(values, projected, mass, rigid, freq, participation, mount, delta):
     """
     One component's CoupledModes fields from its eigenvalues [Hz^2] and projections.
@@ -176,7 +220,7 @@ def _fields_of_one(values, projected, mass, rigid, freq, participation, mount, d
             participation[k, j] = -(projected[2 + k, j] + rigid[k] * root_m * v_s)
 
 
-@numba.njit(cache=True, nogil=True)
+@kernel
 def _coupled_fields(values, projected, mass, rigid):
     """`_fields_of_one` for (P, N+1) eigenvalues and (P, 2 + n_inputs, N+1) projections."""
     count, n = values.shape
@@ -188,7 +232,7 @@ def _coupled_fields(values, projected, mass, rigid):
     return freq, participation, mount, delta
 
 
-@numba.njit(cache=True, nogil=True)
+@kernel
 def _coupled_batch(diagonal, projections, rigid, mass, fc):
     """
     Each component's CoupledModes fields by the secular solver, and whether it was solved.

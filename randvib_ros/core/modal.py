@@ -187,7 +187,7 @@ class ModeSelection:
     @property
     def numbers(self) -> list[int]:
         """1-based mode numbers, as in the paper's tables."""
-        return [int(i) + 1 for i in self.indices]
+        return (np.asarray(self.indices) + 1).tolist()
 
 
 def parse_mode_spec(text: str) -> str | list[int]:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+import math
 
 import numpy as np
 
@@ -75,6 +76,18 @@ class PsdSpec:
         """The interpolation axes: logarithms of the breakpoint frequencies [Hz] and levels."""
         return np.log(self.freq_hz), np.log(self.level)
 
+    @cached_property
+    def flat_segments(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Lower and upper ends [Hz] and levels [(m/s^2)^2/Hz] of the flat segments."""
+        flat = self.exponents == 0.0
+        return self.freq_hz[:-1][flat], self.freq_hz[1:][flat], self.level[:-1][flat]
+
+    @cached_property
+    def segments(self) -> tuple[tuple[float, float, bool], ...]:
+        """Each segment's lower and upper end [Hz] and whether it is flat."""
+        return tuple(zip(self.freq_hz[:-1].tolist(), self.freq_hz[1:].tolist(),
+                         (self.exponents == 0.0).tolist()))
+
     @property
     def slopes_db_per_octave(self) -> np.ndarray:
         """Slope of each segment [dB/octave]."""
@@ -82,6 +95,10 @@ class PsdSpec:
 
     def __call__(self, freq_hz) -> np.ndarray:
         """Level at `freq_hz` [Hz], [(m/s^2)^2/Hz]; zero outside the band."""
+        if type(freq_hz) is float:                   # one frequency: no array temporaries
+            if not self.freq_hz[0] <= freq_hz <= self.freq_hz[-1]:
+                return 0.0
+            return float(np.exp(np.interp(math.log(freq_hz), *self._log_table)))
         freq = np.asarray(freq_hz, dtype=float)
         inside = (freq >= self.freq_hz[0]) & (freq <= self.freq_hz[-1])
         log_level = np.interp(np.log(np.where(inside, freq, self.freq_hz[0])), *self._log_table)

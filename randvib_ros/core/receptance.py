@@ -36,6 +36,7 @@ import numpy as np
 from randvib_ros.core.damping import Damping
 from randvib_ros.core.errors import InputError
 from randvib_ros.core.psd import PsdSpec
+from randvib_ros.core.spectral import squared_magnitude
 
 PANELS_PER_HALF_WIDTH = 1
 """Log-spaced panels per half-power half-width zeta of the least damped mode [-]."""
@@ -183,6 +184,10 @@ class ReceptanceTransfer:
         component, mount_accel = component_response(mount, [self.component_mass],
                                                     [self.component_freq_hz], self.damping)
         return (component if self.part == 'component' else mount_accel)[0]
+
+    def power(self, freq_hz) -> np.ndarray:
+        """|H|^2 at `freq_hz` (F,) [Hz]: shape (n_inputs, F) float."""
+        return squared_magnitude(self(freq_hz))
 
     def moment(self, psd: PsdSpec, order: int = 0) -> float:
         """Int f^order |H|^2 S df summed over the inputs, on the quadrature grid."""

@@ -22,8 +22,9 @@ solver does not do: it reports such matrices, and the caller solves them densely
 
 from __future__ import annotations
 
-import numba
 import numpy as np
+
+from randvib_ros.core.compiled import kernel
 
 MAX_ITERATIONS = 40
 """Iterations per root before a matrix is handed back to the dense solver [-]."""
@@ -31,7 +32,7 @@ MAX_ITERATIONS = 40
 _EPS = float(np.finfo(float).eps)
 
 
-@numba.njit(cache=True, nogil=True)
+@kernel
 def _root(d, z2, rho, k):
     """Root k of the secular equation as (origin index, tau), or (-1, 0.0) if unconverged."""
     n = len(d)
@@ -95,7 +96,7 @@ def _root(d, z2, rho, k):
     return -1, 0.0
 
 
-@numba.njit(cache=True, nogil=True)
+@kernel
 def solve_one(d, z, rho, projections, values, out, delta):
     """
     One matrix D + rho z z^T: eigenvalues into `values`, projections into `out`.

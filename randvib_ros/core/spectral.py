@@ -15,10 +15,11 @@ times a rational function has no elementary integral. No user-chosen grid is inv
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
-import numba
 import numpy as np
 
+from randvib_ros.core.compiled import kernel
 from randvib_ros.core.psd import PsdSpec
 
 QUADRATURE_RTOL = 1e-10
@@ -57,14 +58,18 @@ class ModalTransfer:
 
     def __call__(self, freq_hz) -> np.ndarray:
         """Evaluate H at `freq_hz` (n,) [Hz]: shape (..., n) complex."""
-        f = np.ascontiguousarray(np.atleast_1d(np.asarray(freq_hz, dtype=float)))
-        constant, numerators, fj, zeta = self._rows()
-        return _evaluate_rows(constant, numerators, fj, zeta, f).reshape(
-            self.constant.shape + f.shape)
+        f = _frequencies(freq_hz)
+        return _evaluate_rows(*self.rows, f).reshape(self.constant.shape + f.shape)
 
-    def _rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def power(self, freq_hz) -> np.ndarray:
+        """|H|^2 at `freq_hz` (n,) [Hz]: shape (..., n) float, without the complex values."""
+        f = _frequencies(freq_hz)
+        return _power_rows(*self.rows, f).reshape(self.constant.shape + f.shape)
+
+    @cached_property
+    def rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """
-        The batch flattened for the compiled loops.
+        The batch flattened for the compiled loops, formed once per transfer.
 
         constant (R,), numerators (R, J, 3), and f_j [Hz] and zeta as (1, J) when the batch
         shares its modes, else (R, J).
@@ -138,7 +143,7 @@ class ModalTransfer:
         H(-f) = conj(H(f)). When the whole batch shares its modes the poles come once, shape
         (J,), for every row's residues.
         """
-        constant, numerators, fj, zeta = self._rows()
+        constant, numerators, fj, zeta = self.rows
         c_sum, poles, residues = _partial_fraction_rows(numerators, fj, zeta)
         batch, j = self.constant.shape, numerators.shape[1]
         return ((constant - c_sum).reshape(batch),
@@ -168,7 +173,7 @@ def integral_abs2(transfer: ModalTransfer, f_lo: float, f_hi: float) -> np.ndarr
     is continuous over the band.
 
     """
-    return _closed_form_moments(transfer.pole_residue(), f_lo, f_hi, (0,))[0]
+    return _closed_form_moments(transfer, [f_lo], [f_hi], [1.0], (0,))[0]
 
 
 def integral_f2_abs2(transfer: ModalTransfer, f_lo: float, f_hi: float) -> np.ndarray:
@@ -182,15 +187,17 @@ def integral_f2_abs2(transfer: ModalTransfer, f_lo: float, f_hi: float) -> np.nd
     + 2 Re(conj(h) int f G) + int |G|^2, the last by `integral_abs2`'s formula.
 
     """
-    return _closed_form_moments(transfer.pole_residue(), f_lo, f_hi, (2,))[0]
+    return _closed_form_moments(transfer, [f_lo], [f_hi], [1.0], (2,))[0]
 
 
-def _closed_form_moments(partial, f_lo: float, f_hi: float, orders) -> list[np.ndarray]:
+def _closed_form_moments(transfer: ModalTransfer, f_lo, f_hi, weight, orders
+                         ) -> list[np.ndarray]:
     """
-    Integrals of f^order |H|^2 over [f_lo, f_hi] for H in partial fractions (h, p, r).
+    Sum over segments k of weight_k x int f^order |H|^2 df over [f_lo_k, f_hi_k] [Hz].
 
-    The logarithms and the Cauchy matrices are formed once for all the orders (and once for
-    the whole batch when its poles are shared), in compiled loops (`_moment_rows`).
+    One compiled call (`_moment_rows`) forms the partial fractions and the Cauchy sums once
+    for all the segments and orders, and the logarithms once per segment for the whole batch
+    when its poles are shared.
 
     Notes
     -----
@@ -201,18 +208,13 @@ def _closed_form_moments(partial, f_lo: float, f_hi: float, orders) -> list[np.n
     sign = -1 (H(-f) = conj H(f)); the G of `integral_f2_abs2` has residues r p and sign +1.
 
     """
-    h, poles, residues = partial
-    batch, j = residues.shape[:-1], residues.shape[-1]
-    poles = poles[None, :] if poles.ndim == 1 else np.broadcast_to(poles, batch + (j,))
-    moments = _moment_rows(
-        np.ascontiguousarray(np.broadcast_to(h, batch), complex).reshape(-1),
-        np.ascontiguousarray(poles, complex).reshape(-1, j),
-        np.ascontiguousarray(residues, complex).reshape(-1, j),
-        float(f_lo), float(f_hi), 0 in orders, 2 in orders)
+    moments = _moment_rows(*transfer.rows, np.asarray(f_lo, float), np.asarray(f_hi, float),
+                           np.asarray(weight, float), 0 in orders, 2 in orders)
+    batch = transfer.numerators.shape[:-2]
     return [moments[0 if order == 0 else 1].reshape(batch) for order in orders]
 
 
-@numba.njit(cache=True, nogil=True)
+@kernel
 def _partial_fraction_rows(numerators, fj, zeta):
     """
     `ModalTransfer.pole_residue` of rows: (sum_j c_j (R,), poles (1 or R, J), residues (R, J)).
@@ -240,58 +242,93 @@ def _partial_fraction_rows(numerators, fj, zeta):
     return c_sum, poles, residues
 
 
-@numba.njit(cache=True, nogil=True)
-def _evaluate_rows(constant, numerators, fj, zeta, f):
-    """
-    H of each row at each f: constant (R,), numerators (R, J, 3), f_j and zeta (1 or R, J).
+def _frequencies(freq_hz) -> np.ndarray:
+    """Frequencies [Hz] as the compiled loops take them: contiguous, 1-D, float."""
+    return np.ascontiguousarray(np.atleast_1d(np.asarray(freq_hz, dtype=float)))
 
-    One row of f_j and zeta is shared by every row of numerators. Each power of f is summed
-    over the modes, then applied; powers whose coefficients all vanish are skipped, and real
-    coefficients are multiplied in real arithmetic ('modal' has only real c_j).
+
+@kernel
+def _evaluate_parts(constant, numerators, fj, zeta, f):
     """
-    rows, modes = numerators.shape[0], numerators.shape[1]
+    Real and imaginary parts (R, n) of H of each row at each f [Hz].
+
+    constant (R,), numerators (R, J, 3), f_j and zeta (1 or R, J); a single row of f_j and
+    zeta is shared by every row of numerators, and its mode factors 1 / D_j(f) are then
+    formed once. Each power of f is summed over the modes, then applied; vanishing
+    coefficients are skipped, so real ones ('modal' has only real c_j) cost real arithmetic.
+    The innermost loops run along f, which the compiler vectorises.
+    """
+    rows, modes, n = numerators.shape[0], numerators.shape[1], len(f)
     shared = fj.shape[0] == 1
-    real = numerators.real.copy()
-    imag = numerators.imag.copy()
-    used = np.zeros(3, np.bool_)
-    complex_used = np.zeros(3, np.bool_)
-    for p in range(3):
-        used[p] = np.any(numerators[:, :, p] != 0)
-        complex_used[p] = np.any(imag[:, :, p] != 0)
-    out = np.empty((rows, len(f)), np.complex128)
-    inverse_re = np.empty(modes)
-    inverse_im = np.empty(modes)
-    for i in range(len(f)):
-        fi = f[i]
-        for r in range(rows):
-            if r == 0 or not shared:
-                q = 0 if shared else r
-                for k in range(modes):            # 1 / (a + i b) = (a - i b) / (a^2 + b^2)
-                    a = fj[q, k] * fj[q, k] - fi * fi
-                    b = 2.0 * zeta[q, k] * fj[q, k] * fi
+    inverse_re = np.empty((modes, n))
+    inverse_im = np.empty((modes, n))
+    re = np.empty((rows, n))
+    im = np.empty((rows, n))
+    sum_re = np.empty(n)
+    sum_im = np.empty(n)
+    for r in range(rows):
+        if r == 0 or not shared:
+            q = 0 if shared else r
+            for k in range(modes):               # 1 / (a + i b) = (a - i b) / (a^2 + b^2)
+                square, damping = fj[q, k] * fj[q, k], 2.0 * zeta[q, k] * fj[q, k]
+                for i in range(n):
+                    a = square - f[i] * f[i]
+                    b = damping * f[i]
                     scale = 1.0 / (a * a + b * b)
-                    inverse_re[k] = a * scale
-                    inverse_im[k] = -b * scale
-            total = constant[r]
-            power = 1.0
-            for p in range(3):
-                if used[p]:
-                    sum_re = 0.0
-                    sum_im = 0.0
-                    for k in range(modes):
-                        sum_re += real[r, k, p] * inverse_re[k]
-                        sum_im += real[r, k, p] * inverse_im[k]
-                    if complex_used[p]:
-                        for k in range(modes):
-                            sum_re -= imag[r, k, p] * inverse_im[k]
-                            sum_im += imag[r, k, p] * inverse_re[k]
-                    total += complex(sum_re, sum_im) * power
-                power *= fi
-            out[r, i] = total
+                    inverse_re[k, i] = a * scale
+                    inverse_im[k, i] = -b * scale
+        re[r, :] = constant[r].real
+        im[r, :] = constant[r].imag
+        for p in range(3):
+            used = False
+            sum_re[:] = 0.0
+            sum_im[:] = 0.0
+            for k in range(modes):
+                c = numerators[r, k, p]
+                if c.real != 0.0:
+                    used = True
+                    for i in range(n):
+                        sum_re[i] += c.real * inverse_re[k, i]
+                        sum_im[i] += c.real * inverse_im[k, i]
+                if c.imag != 0.0:
+                    used = True
+                    for i in range(n):
+                        sum_re[i] -= c.imag * inverse_im[k, i]
+                        sum_im[i] += c.imag * inverse_re[k, i]
+            if used:
+                for i in range(n):
+                    power = 1.0 if p == 0 else (f[i] if p == 1 else f[i] * f[i])
+                    re[r, i] += sum_re[i] * power
+                    im[r, i] += sum_im[i] * power
+    return re, im
+
+
+@kernel
+def _evaluate_rows(constant, numerators, fj, zeta, f):
+    """H of each row at each f [Hz] (R, n) complex; arguments as `_evaluate_parts`."""
+    re, im = _evaluate_parts(constant, numerators, fj, zeta, f)
+    out = np.empty(re.shape, np.complex128)
+    for r in range(re.shape[0]):
+        for i in range(re.shape[1]):
+            out[r, i] = complex(re[r, i], im[r, i])
     return out
 
 
-@numba.njit(cache=True, nogil=True)
+@kernel
+def _power_rows(constant, numerators, fj, zeta, f):
+    """|H|^2 of each row at each f [Hz] (R, n); arguments as `_evaluate_parts`."""
+    re, im = _evaluate_parts(constant, numerators, fj, zeta, f)
+    return re * re + im * im
+
+
+@kernel
+def _reciprocal(z):
+    """1 / z as conj(z) / |z|^2: one real division (both poles' sums lie off the real axis)."""
+    scale = 1.0 / (z.real * z.real + z.imag * z.imag)
+    return complex(z.real * scale, -z.imag * scale)
+
+
+@kernel
 def _mirrored_abs2(h, residues, sign, s_at_conj, logs, mirror_logs, width):
     """The integral of |h + sum r / (f - p) + sign conj(r) / (f + conj p)|^2 over the band."""
     linear = 0j
@@ -305,54 +342,73 @@ def _mirrored_abs2(h, residues, sign, s_at_conj, logs, mirror_logs, width):
             + 2.0 * double.real)
 
 
-@numba.njit(cache=True, nogil=True)
-def _moment_rows(h, poles, residues, f_lo, f_hi, order_0, order_2):
-    """Moments of order 0 and 2 (rows 0 and 1 of the result) of each row's partial fractions."""
+@kernel
+def _moment_rows(constant, numerators, fj, zeta, f_lo, f_hi, weight, order_0, order_2):
+    """
+    Weighted sums over segments of the moments of order 0 and 2 (result rows 0 and 1).
+
+    constant, numerators, f_j and zeta as `_evaluate_parts`; segment s spans
+    [f_lo[s], f_hi[s]] [Hz] with weight[s].
+    """
+    c_sum, poles, residues = _partial_fraction_rows(numerators, fj, zeta)
     rows, modes = residues.shape
+    segments = len(f_lo)
     shared = poles.shape[0] == 1
-    width = f_hi - f_lo
     out = np.zeros((2, rows))
-    logs = np.empty(modes, np.complex128)
-    mirror_logs = np.empty(modes, np.complex128)
+    logs = np.empty((segments, modes), np.complex128)
+    mirror_logs = np.empty((segments, modes), np.complex128)
+    cauchy = np.empty((modes, modes), np.complex128)              # A_km
+    mirror_cauchy = np.empty((modes, modes), np.complex128)       # B_km
     weighted = np.empty(modes, np.complex128)
     s_0 = np.empty(modes, np.complex128)
     s_2 = np.empty(modes, np.complex128)
     for r in range(rows):
         q = 0 if shared else r
         if r == 0 or not shared:
+            for s in range(segments):
+                for k in range(modes):
+                    p = poles[q, k]
+                    logs[s, k] = np.log((f_hi[s] - p) / (f_lo[s] - p))
+                    mirror_logs[s, k] = np.log((f_hi[s] + p.conjugate())
+                                               / (f_lo[s] + p.conjugate()))
             for k in range(modes):
-                p = poles[q, k]
-                logs[k] = np.log((f_hi - p) / (f_lo - p))
-                mirror_logs[k] = np.log((f_hi + p.conjugate()) / (f_lo + p.conjugate()))
+                pk = poles[q, k].conjugate()
+                for m in range(modes):
+                    cauchy[k, m] = _reciprocal(pk - poles[q, m])
+                    mirror_cauchy[k, m] = _reciprocal(pk + poles[q, m].conjugate())
         res = residues[r]
         c = 0j
         for k in range(modes):
             weighted[k] = res[k] * poles[q, k]
             c += res[k] - res[k].conjugate()
         for k in range(modes):
-            pk = poles[q, k].conjugate()
             acc_0 = 0j
             acc_2 = 0j
             for m in range(modes):
-                a = 1.0 / (pk - poles[q, m])
-                b = 1.0 / (pk + poles[q, m].conjugate())
+                a, b = cauchy[k, m], mirror_cauchy[k, m]
                 acc_0 += a * res[m] - b * res[m].conjugate()                # sign -1
                 if order_2:
                     acc_2 += a * weighted[m] + b * weighted[m].conjugate()  # sign +1
             s_0[k] = acc_0
             s_2[k] = acc_2
-        hr = h[r]
-        if order_0:
-            out[0, r] = _mirrored_abs2(hr, res, -1.0, s_0, logs, mirror_logs, width)
-        if order_2:
-            f_g = c * (f_hi * f_hi - f_lo * f_lo) / 2.0
-            for k in range(modes):
-                p = poles[q, k]
-                f_g += (weighted[k] * (width + p * logs[k])
-                        + weighted[k].conjugate() * (width - p.conjugate() * mirror_logs[k]))
-            out[1, r] = ((hr.real * hr.real + hr.imag * hr.imag) * (f_hi**3 - f_lo**3) / 3.0
-                         + 2.0 * (hr.conjugate() * f_g).real
-                         + _mirrored_abs2(c, weighted, 1.0, s_2, logs, mirror_logs, width))
+        h = constant[r] - c_sum[r]
+        for s in range(segments):
+            lo, hi = f_lo[s], f_hi[s]
+            width = hi - lo
+            if order_0:
+                out[0, r] += weight[s] * _mirrored_abs2(h, res, -1.0, s_0, logs[s],
+                                                        mirror_logs[s], width)
+            if order_2:
+                f_g = c * (hi * hi - lo * lo) / 2.0
+                for k in range(modes):
+                    p = poles[q, k]
+                    f_g += (weighted[k] * (width + p * logs[s, k])
+                            + weighted[k].conjugate() * (width - p.conjugate()
+                                                         * mirror_logs[s, k]))
+                out[1, r] += weight[s] * (
+                    (h.real * h.real + h.imag * h.imag) * (hi**3 - lo**3) / 3.0
+                    + 2.0 * (h.conjugate() * f_g).real
+                    + _mirrored_abs2(c, weighted, 1.0, s_2, logs[s], mirror_logs[s], width))
     return out
 
 
@@ -383,28 +439,26 @@ def spectral_moments(transfer: ModalTransfer, psd: PsdSpec,
     """`spectral_moment` for each of `orders` at once: shape (len(orders), ...)."""
     batch_shape = transfer.numerators.shape[:-2]
     totals = np.zeros((len(orders),) + batch_shape)
-    exponents = psd.exponents
-    flat = None                   # the batch as rows, for the quadrature of sloped segments
     closed = [row for row, order in enumerate(orders) if order in CLOSED_FORM_ORDERS]
-    partial = None                # the partial fractions, shared by every flat segment
-    for k, (f_lo, f_hi) in enumerate(zip(psd.freq_hz[:-1], psd.freq_hz[1:])):
-        flat_segment = exponents[k] == 0.0
-        if flat_segment and closed:
-            partial = transfer.pole_residue() if partial is None else partial
-            exact = _closed_form_moments(partial, f_lo, f_hi, [orders[r] for r in closed])
-            for row, value in zip(closed, exact):
-                totals[row] += psd.level[k] * value
+    flat_lo, flat_hi, flat_level = psd.flat_segments
+    if closed and len(flat_lo):
+        exact = _closed_form_moments(transfer, flat_lo, flat_hi, flat_level,
+                                     [orders[row] for row in closed])
+        for row, value in zip(closed, exact):
+            totals[row] += value
+    rows = None                   # the batch as rows, for the quadrature of sloped segments
+    for f_lo, f_hi, flat in psd.segments:
         for row, order in enumerate(orders):
-            if flat_segment and row in closed:
+            if flat and row in closed:
                 continue
-            flat = transfer.reshape(-1) if flat is None else flat
-            lo, hi, owner = _resonance_panels(flat.freq_hz, flat.zeta, f_lo, f_hi)
+            rows = transfer.reshape(-1) if rows is None else rows
+            lo, hi, owner = _resonance_panels(rows.freq_hz, rows.zeta, f_lo, f_hi)
 
-            def integrand(rows, f, order=order, flat=flat):
-                return f**order * squared_magnitude(flat.take(rows).at_rows(f)) * psd(f)
+            def integrand(index, f, order=order, rows=rows):
+                return f**order * squared_magnitude(rows.take(index).at_rows(f)) * psd(f)
 
             totals[row] += integrate_panels(integrand, lo, hi, owner,
-                                            flat.constant.shape[0]).reshape(batch_shape)
+                                            rows.constant.shape[0]).reshape(batch_shape)
     return totals
 
 

@@ -25,7 +25,7 @@ from randvib_ros.core.analysis import (
     resolve_placement,
     validate_components,
 )
-from randvib_ros.core.coupled import bare_transfer, component_transfer, solve_coupled
+from randvib_ros.core.coupled import bare_transfer, component_transfer
 from randvib_ros.core.errors import InputError, require
 from randvib_ros.core.estimates import miles_rms
 from randvib_ros.core.modal import ModalModel
@@ -185,7 +185,7 @@ def _chunk_mean_squares(placement: Placement, psd: PsdSpec, mount, mass: np.ndar
     if zero.any():
         values[zero] = component_mean_square(mount, mass[zero], fc[zero], placement.damping)
     if (~zero).any():
-        coupled = solve_coupled(*placement.structure, mass[~zero], fc[~zero])
+        coupled = placement.coupled_system.solve(mass[~zero], fc[~zero])
         component, _ = component_transfer(coupled, placement.damping, placement.method,
                                           fc[~zero])
         values[~zero] = spectral_moment(component, psd).sum(axis=-1)
