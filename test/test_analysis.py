@@ -5,17 +5,22 @@ import math
 import numpy as np
 import pytest
 
+from randvib_ros.core import analysis
 from randvib_ros.core.analysis import (
     PlacementCache,
     RandvibWarning,
+    coupled_transfers,
     default_output_grid,
     evaluate_component,
+    resolve_case,
     transfers,
 )
+from randvib_ros.core.coupled import flat_psd_response
 from randvib_ros.core.damping import Damping
 from randvib_ros.core.errors import InputError
 from randvib_ros.core.estimates import expected_peak_factor, miles_rms
-from randvib_ros.core.spectral import integrate_adaptive
+from randvib_ros.core.psd import PsdSpec
+from randvib_ros.core.spectral import integrate_adaptive, spectral_moments
 from randvib_ros.core.units import accel_to_g
 from randvib_ros.io.psd_files import resolve_psd
 
@@ -210,3 +215,44 @@ def test_placement_cache_arrays_are_read_only_and_tied_to_their_model(truss, pap
     other_psd = resolve_psd('gevs-qual')
     with pytest.raises(InputError, match='placements must belong to the model and PSD'):
         evaluate_component(truss, other_psd, placements=cache, **CASE_A)
+
+
+@pytest.mark.parametrize('method', ['modal', 'paper'])
+@pytest.mark.parametrize('where', [dict(node_id=8, direction='x'),
+                                   dict(node_id=5, direction='y', excitation='xy',
+                                        damping=((10.0, 400.0), (0.02, 0.06)))])
+def test_flat_psd_shortcut_gives_the_transfers_answer_exactly(truss, method, where):
+    # Two flat segments at one level: the compiled shortcut that `coupled_response` takes
+    # against the transfers it bypasses, integrated and evaluated one by one.
+    psd = PsdSpec(np.array([5.0, 80.0, 700.0]), np.full(3, 3.0))
+    grid = default_output_grid(psd)
+    input_psd = psd(grid)
+    for fc, mu in ((12.0, 1e-4), (144.4, 0.001), (333.0, 0.3), (650.0, 1.0)):
+        case, _ = resolve_case(truss, psd, hard_mounted_frequency_hz=fc, mass_ratio=mu,
+                               method=method, **where)
+        shortcut = flat_psd_response(case.placement.coupled_system, case.damping, method,
+                                     case.component_mass, fc, psd.flat_segments, grid,
+                                     input_psd)
+        assert shortcut is not None                   # solved without the dense solver
+        pair, coupled = coupled_transfers(case)
+        moments = spectral_moments(pair, psd, (0, 2)).sum(axis=-1)
+        expected = (moments[0, 0], moments[0, 1], moments[1, 0], coupled.frequencies_hz,
+                    *(pair.power(grid).sum(axis=-2) * input_psd))
+        assert psd.is_flat and len(shortcut) == len(expected)
+        for name, got, value in zip(('mean square', 'mount mean square', 'second moment',
+                                     'coupled frequencies', 'component psd', 'mount psd'),
+                                    shortcut, expected):
+            np.testing.assert_array_equal(got, value, err_msg=f'{name} at f_c {fc}, mu {mu}')
+
+
+def test_evaluations_on_a_flat_psd_take_the_shortcut(truss, paper_psd, monkeypatch):
+    def no_transfers(case):
+        raise AssertionError('the transfers were formed')
+
+    monkeypatch.setattr(analysis, 'coupled_transfers', no_transfers)
+    for method in ('modal', 'paper'):
+        assert evaluate(truss, paper_psd, method=method).sigma > 0
+    with pytest.raises(AssertionError, match='the transfers were formed'):
+        evaluate(truss, paper_psd, method='receptance')
+    with pytest.raises(AssertionError, match='the transfers were formed'):
+        evaluate(truss, resolve_psd('gevs-qual'))                 # sloped segments

@@ -17,6 +17,7 @@ from randvib_ros.core.coupled import (
     CoupledSystem,
     bare_transfer,
     component_transfer,
+    flat_psd_response,
     solve_coupled,
 )
 from randvib_ros.core.damping import DEFAULT_DAMPING_RATIO, Damping, as_damping
@@ -327,13 +328,13 @@ def _placement_key(placement: dict):
         return value
 
     key = tuple(sorted(placement.items()))
-    if any(isinstance(value, (list, tuple, np.ndarray)) for _, value in key):
-        key = tuple((name, frozen(value)) for name, value in key)
-    try:
-        hash(key)
-    except TypeError:
-        return None
-    return key
+    for _ in range(2):
+        try:
+            hash(key)
+            return key
+        except TypeError:                               # a list or an array among them
+            key = tuple((name, frozen(value)) for name, value in key)
+    return None
 
 
 def _read_only(array: np.ndarray) -> np.ndarray:
@@ -468,34 +469,25 @@ def evaluate_component(model: ModalModel, psd: PsdSpec, *, freq_hz=None,
                                         if k in request})
     case, notes = component_case(model, psd, where, **request)
     fc = case.hard_mounted_frequency_hz
-    pair, coupled = coupled_transfers(case)
-    batched = isinstance(pair, ModalTransfer)         # component and mount as one batch
-    if batched:
-        moments = spectral_moments(pair, psd, (0, 2)).sum(axis=-1)
-        (mean_square, mount_square), second_moment = moments[0].tolist(), float(moments[1, 0])
-    else:
-        mean_square, mount_square = (response_moment(t, psd) for t in pair)
-        second_moment = response_moment(pair[0], psd, order=2)
-    _require_solvable(case, mean_square=mean_square, second_moment=second_moment,
-                      interface_mean_square=mount_square, bare_mean_square=bare.mean_square,
-                      coupled_frequencies_hz=coupled.frequencies_hz)
-    crossing_rate = math.sqrt(second_moment / mean_square) if mean_square > 0 else 0.0
-    bare_at_fc = bare.psd_at(fc, psd)
-    coupled_freq = coupled.frequencies_hz
     if freq_hz is None:
-        grid, input_psd, bare_psd = placements.freq_hz, placements.input_psd, bare.psd
+        grid, input_psd = placements.freq_hz, placements.input_psd
     else:
         grid = _check_grid(freq_hz)
-        notes.extend(_grid_resolution_notes(grid, coupled_freq, case.damping, psd))
         input_psd = psd(grid)
+    (mean_square, mount_square, second_moment, coupled_freq, component_psd,
+     interface_psd) = coupled_response(case, psd, grid, input_psd)
+    _require_solvable(case, mean_square=mean_square, second_moment=second_moment,
+                      interface_mean_square=mount_square, bare_mean_square=bare.mean_square,
+                      coupled_frequencies_hz=coupled_freq)
+    crossing_rate = math.sqrt(second_moment / mean_square) if mean_square > 0 else 0.0
+    bare_at_fc = bare.psd_at(fc, psd)
+    if freq_hz is None:
+        bare_psd = bare.psd
+    else:
+        notes.extend(_grid_resolution_notes(grid, coupled_freq, case.damping, psd))
         bare_psd = _response_psd(bare.transfer, grid, input_psd)
     for note in notes:
         warnings.warn(note, RandvibWarning, stacklevel=2)
-
-    if batched:
-        component_psd, interface_psd = _response_psd(pair, grid, input_psd)
-    else:
-        component_psd, interface_psd = (_response_psd(t, grid, input_psd) for t in pair)
     load = ComponentLoad(
         case=case,
         sigma=math.sqrt(mean_square),
@@ -545,6 +537,38 @@ def coupled_transfers(case: ComponentCase) -> tuple:
         return tuple(ReceptanceTransfer(where.structure, where.damping, case.component_mass,
                                         fc, part) for part in ('component', 'mount')), coupled
     return component_transfer(coupled, where.damping, where.method, fc), coupled
+
+
+def coupled_response(case: ComponentCase, psd: PsdSpec, grid: np.ndarray,
+                     input_psd: np.ndarray) -> tuple:
+    """
+    A component's response moments and PSDs.
+
+    Returns the component's and its mount's mean squares [(m/s^2)^2], the component's
+    second moment [(m/s^2)^2 Hz^2], the coupled frequencies [Hz] and the component's and
+    its mount's PSDs on `grid` [Hz] under `input_psd` [(m/s^2)^2/Hz] there, each summed
+    over the uncorrelated inputs. On a PSD of flat segments 'modal' and 'paper' take two
+    compiled calls (`flat_psd_response`); otherwise, or when the coupled matrix needs the
+    dense solver, the transfers are formed (`coupled_transfers`) and integrated.
+    """
+    where = case.placement
+    if where.method != 'receptance' and psd.is_flat:
+        response = flat_psd_response(where.coupled_system, case.damping, where.method,
+                                     case.component_mass, case.hard_mounted_frequency_hz,
+                                     psd.flat_segments, grid, input_psd)
+        if response is not None:
+            return response
+    pair, coupled = coupled_transfers(case)
+    if isinstance(pair, ModalTransfer):               # component and mount as one batch
+        moments = spectral_moments(pair, psd, (0, 2)).sum(axis=-1)
+        (mean_square, mount_square), second_moment = moments[0].tolist(), float(moments[1, 0])
+        component_psd, interface_psd = _response_psd(pair, grid, input_psd)
+    else:
+        mean_square, mount_square = (response_moment(t, psd) for t in pair)
+        second_moment = response_moment(pair[0], psd, order=2)
+        component_psd, interface_psd = (_response_psd(t, grid, input_psd) for t in pair)
+    return (mean_square, mount_square, second_moment, coupled.frequencies_hz, component_psd,
+            interface_psd)
 
 
 def response_moment(transfer, psd: PsdSpec, order: int = 0) -> float:

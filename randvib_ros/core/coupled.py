@@ -26,7 +26,7 @@ from randvib_ros.core.compiled import kernel
 from randvib_ros.core.damping import Damping
 from randvib_ros.core.errors import InputError, show
 from randvib_ros.core.secular import solve_one
-from randvib_ros.core.spectral import ModalTransfer
+from randvib_ros.core.spectral import ModalTransfer, moment_rows, power_rows
 
 METHODS = ('modal', 'paper', 'receptance')
 """Named ways of turning the coupled response into accelerations.
@@ -327,25 +327,126 @@ def component_transfer(modes: CoupledModes, damping: Damping, method: str,
               mount      -sum_j Psi_N+1,j L_j (f_c^2 - f^2 + 2 i zeta f f_c) / D_j (Eq. 25)
 
     """
-    batch = modes.participation.shape
-    numerators = np.zeros((2,) + batch + (3,), complex)
-    if method == 'modal':
-        mount = modes.mount_participation
-        numerators[0, ..., 2] = -(mount + modes.delta_participation)
-        numerators[1, ..., 2] = -mount
-        constant = np.empty((2,) + batch[:-1], complex)
-        constant[...] = modes.rigid_motion
-    elif method == 'paper':
-        fc = np.asarray(component_freq_hz, float)[..., None, None]
-        g = -modes.delta_participation
-        numerators[..., 0] = g * fc**2
-        numerators[..., 1] = g * 2j * damping.at(fc) * fc
-        numerators[1, ..., 2] = -g
-        constant = np.zeros((2,) + batch[:-1], complex)
-    else:
+    if method not in ('modal', 'paper'):
         raise ValueError(f'method must be one of {", ".join(METHODS)}, got {show(method)}')
+    batch, (n_inputs, modes_count) = modes.participation.shape[:-2], modes.participation.shape[-2:]
+    fc = np.broadcast_to(np.asarray(component_freq_hz, float), batch)
+    paper = method == 'paper'
+    constant, numerators = _pair_numerators(
+        np.ascontiguousarray(modes.participation).reshape(-1, n_inputs, modes_count),
+        np.ascontiguousarray(modes.mount_shapes).reshape(-1, modes_count),
+        np.ascontiguousarray(modes.delta_shapes).reshape(-1, modes_count),
+        modes.rigid_motion, np.ascontiguousarray(fc).reshape(-1),
+        np.ascontiguousarray(damping.at(fc) if paper else fc).reshape(-1), paper)
     freq = modes.frequencies_hz[..., None, :]              # broadcast over pair and inputs
-    return ModalTransfer(constant, numerators, freq, damping.at(freq))
+    return ModalTransfer(constant.reshape((2,) + batch + (n_inputs,)),
+                         numerators.reshape((2,) + batch + (n_inputs, modes_count, 3)),
+                         freq, damping.at(freq))
+
+
+@kernel
+def _pair_numerators(participation, mount, delta, rigid, fc, zeta_c, paper):
+    """
+    `component_transfer`'s constants (2, P, n_inputs) and numerators (2, P, n_inputs, J, 3).
+
+    participation L (P, n_inputs, J) [kg^1/2], mount and delta shapes (P, J) [kg^-1/2],
+    rigid motion t (n_inputs,), and for 'paper' (`paper` true) f_c (P,) [Hz] and the
+    component's damping ratio there zeta_c (P,) [-].
+    """
+    count, inputs, modes = participation.shape
+    constant = np.zeros((2, count, inputs), np.complex128)
+    numerators = np.zeros((2, count, inputs, modes, 3), np.complex128)
+    for p in range(count):
+        for i in range(inputs):
+            for j in range(modes):
+                factor = participation[p, i, j]
+                if paper:
+                    g = -(delta[p, j] * factor)
+                    for part in range(2):
+                        numerators[part, p, i, j, 0] = g * fc[p] * fc[p]
+                        numerators[part, p, i, j, 1] = complex(0.0, 2.0 * g) * zeta_c[p] * fc[p]
+                    numerators[1, p, i, j, 2] = -g
+                else:
+                    mount_part = mount[p, j] * factor
+                    numerators[0, p, i, j, 2] = -(mount_part + delta[p, j] * factor)
+                    numerators[1, p, i, j, 2] = -mount_part
+            if not paper:
+                constant[0, p, i] = rigid[i]
+                constant[1, p, i] = rigid[i]
+    return constant, numerators
+
+
+def flat_psd_response(system: CoupledSystem, damping: Damping, method: str,
+                      component_mass: float, component_freq_hz: float, flat_segments: tuple,
+                      grid: np.ndarray, input_psd: np.ndarray) -> tuple | None:
+    """
+    One component's response on a PSD of flat segments, in two compiled calls.
+
+    The same kernels as `solve_coupled`, `component_transfer` and their moments and PSDs,
+    without the arrays in between: the answer is the same to the last bit.
+
+    Parameters
+    ----------
+    system : CoupledSystem
+        The structure at the mounting DOF.
+    damping : Damping
+        Modal damping.
+    method : str
+        'modal' or 'paper'.
+    component_mass, component_freq_hz : float
+        m_c [kg] and f_c [Hz].
+    flat_segments : (f_lo, f_hi, level)
+        The PSD's segments: ends [Hz] and levels [(m/s^2)^2/Hz] (`PsdSpec.flat_segments`).
+    grid, input_psd : (n,) float
+        Output frequencies [Hz] and the PSD there [(m/s^2)^2/Hz].
+
+    Returns
+    -------
+    tuple or None
+        (mean square, mount mean square [(m/s^2)^2], second moment [(m/s^2)^2 Hz^2],
+        coupled frequencies (N+1,) [Hz], component PSD, mount PSD (n,) [(m/s^2)^2/Hz]), or
+        None when the coupled matrix needs the dense solver.
+
+    """
+    mass, fc = np.array([component_mass], float), np.array([component_freq_hz], float)
+    freq, participation, mount, delta, solved = _coupled_batch(
+        system.diagonal, system.projections, system.rigid_motion, mass, fc)
+    if not solved[0]:
+        return None
+    paper = method == 'paper'
+    squares, psds = _flat_pair_response(
+        freq, participation, mount, delta, system.rigid_motion, damping.at(freq), fc,
+        damping.at(fc) if paper else fc, paper, *flat_segments, grid, input_psd)
+    mean_square, mount_square, second_moment = squares.tolist()
+    return mean_square, mount_square, second_moment, freq[0], psds[0], psds[1]
+
+
+@kernel
+def _flat_pair_response(freq, participation, mount, delta, rigid, zeta, fc, zeta_c, paper,
+                        f_lo, f_hi, level, grid, input_psd):
+    """
+    `flat_psd_response` of one solved component (the fields of `_coupled_batch`, P = 1).
+
+    Returns (component and mount mean squares, component second moment) and the component
+    and mount PSDs (2, n), each summed over the inputs in order, as numpy sums them.
+    """
+    constant, numerators = _pair_numerators(participation, mount, delta, rigid, fc, zeta_c,
+                                            paper)
+    inputs, modes = participation.shape[1], participation.shape[2]
+    constant = constant.reshape(2 * inputs)
+    numerators = numerators.reshape((2 * inputs, modes, 3))
+    moments = moment_rows(constant, numerators, freq, zeta, f_lo, f_hi, level, True, True)
+    power = power_rows(constant, numerators, freq, zeta, grid)
+    squares = np.zeros(3)
+    psds = np.zeros((2, len(grid)))
+    for part in range(2):
+        for i in range(inputs):
+            squares[part] += moments[0, part * inputs + i]
+            psds[part] += power[part * inputs + i]
+        psds[part] *= input_psd
+    for i in range(inputs):
+        squares[2] += moments[1, i]
+    return squares, psds
 
 
 def bare_transfer(structure_freq_hz: np.ndarray, mount_shapes: np.ndarray,

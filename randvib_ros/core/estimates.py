@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+import math
 
 import numpy as np
 import scipy.optimize
@@ -32,7 +33,7 @@ def miles_rms(freq_hz: float, psd_level: float, quality_factor: float) -> float:
         sqrt(pi / 2 * f_n * S(f_n) * Q) [m/s^2] (or [g]).
 
     """
-    return float(np.sqrt(np.pi / 2 * freq_hz * psd_level * quality_factor))
+    return math.sqrt(math.pi / 2 * freq_hz * psd_level * quality_factor)
 
 
 def sdof_transmissibility(freq_hz, natural_freq_hz: float, zeta: float) -> np.ndarray:
@@ -155,10 +156,10 @@ def expected_peak_factor(zero_crossing_rate_hz: float, duration_s: float) -> flo
     sqrt(2 ln(nu T)) + gamma / sqrt(2 ln(nu T)), with nu the rate of zero up-crossings [Hz]
     and T the duration [s]; Rayleigh-distributed peaks, valid for nu T well above 1.
     """
-    if not (np.isfinite(duration_s) and duration_s > 0):
+    if not (math.isfinite(duration_s) and duration_s > 0):
         raise InputError(f'duration must be positive [s], got {show(duration_s)}')
     cycles = zero_crossing_rate_hz * duration_s
-    if cycles <= np.e:
+    if cycles <= math.e:
         return 1.0
-    root = np.sqrt(2 * np.log(cycles))
+    root = math.sqrt(2 * math.log(cycles))
     return float(root + EULER_GAMMA / root)

@@ -83,6 +83,11 @@ class PsdSpec:
         return self.freq_hz[:-1][flat], self.freq_hz[1:][flat], self.level[:-1][flat]
 
     @cached_property
+    def is_flat(self) -> bool:
+        """True when every segment is flat (a staircase of constant levels)."""
+        return bool(np.all(self.exponents == 0.0))
+
+    @cached_property
     def segments(self) -> tuple[tuple[float, float, bool], ...]:
         """Each segment's lower and upper end [Hz] and whether it is flat."""
         return tuple(zip(self.freq_hz[:-1].tolist(), self.freq_hz[1:].tolist(),

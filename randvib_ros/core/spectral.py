@@ -64,7 +64,7 @@ class ModalTransfer:
     def power(self, freq_hz) -> np.ndarray:
         """|H|^2 at `freq_hz` (n,) [Hz]: shape (..., n) float, without the complex values."""
         f = _frequencies(freq_hz)
-        return _power_rows(*self.rows, f).reshape(self.constant.shape + f.shape)
+        return power_rows(*self.rows, f).reshape(self.constant.shape + f.shape)
 
     @cached_property
     def rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -195,7 +195,7 @@ def _closed_form_moments(transfer: ModalTransfer, f_lo, f_hi, weight, orders
     """
     Sum over segments k of weight_k x int f^order |H|^2 df over [f_lo_k, f_hi_k] [Hz].
 
-    One compiled call (`_moment_rows`) forms the partial fractions and the Cauchy sums once
+    One compiled call (`moment_rows`) forms the partial fractions and the Cauchy sums once
     for all the segments and orders, and the logarithms once per segment for the whole batch
     when its poles are shared.
 
@@ -208,7 +208,7 @@ def _closed_form_moments(transfer: ModalTransfer, f_lo, f_hi, weight, orders
     sign = -1 (H(-f) = conj H(f)); the G of `integral_f2_abs2` has residues r p and sign +1.
 
     """
-    moments = _moment_rows(*transfer.rows, np.asarray(f_lo, float), np.asarray(f_hi, float),
+    moments = moment_rows(*transfer.rows, np.asarray(f_lo, float), np.asarray(f_hi, float),
                            np.asarray(weight, float), 0 in orders, 2 in orders)
     batch = transfer.numerators.shape[:-2]
     return [moments[0 if order == 0 else 1].reshape(batch) for order in orders]
@@ -315,7 +315,7 @@ def _evaluate_rows(constant, numerators, fj, zeta, f):
 
 
 @kernel
-def _power_rows(constant, numerators, fj, zeta, f):
+def power_rows(constant, numerators, fj, zeta, f):
     """|H|^2 of each row at each f [Hz] (R, n); arguments as `_evaluate_parts`."""
     re, im = _evaluate_parts(constant, numerators, fj, zeta, f)
     return re * re + im * im
@@ -343,7 +343,7 @@ def _mirrored_abs2(h, residues, sign, s_at_conj, logs, mirror_logs, width):
 
 
 @kernel
-def _moment_rows(constant, numerators, fj, zeta, f_lo, f_hi, weight, order_0, order_2):
+def moment_rows(constant, numerators, fj, zeta, f_lo, f_hi, weight, order_0, order_2):
     """
     Weighted sums over segments of the moments of order 0 and 2 (result rows 0 and 1).
 
