@@ -7,9 +7,13 @@ import pytest
 
 from randvib_ros.core.psd import psd_from_g2
 from randvib_ros.core.spectral import (
+    MAX_PANELS,
+    QUADRATURE_RTOL,
     ModalTransfer,
     integral_abs2,
     integrate_adaptive,
+    moment_rows,
+    quadrature_rows,
     spectral_moment,
 )
 
@@ -137,3 +141,34 @@ def test_batch_sharing_its_modes_equals_the_term_by_term_sum():
             numeric = integrate_adaptive(lambda f, h=part, r=row: np.abs(by_terms(h, f)[r])**2,
                                          edges[(edges >= 1) & (edges <= 800)], rtol=1e-12)
             assert integral_abs2(pair, 1.0, 800.0)[k, row] == pytest.approx(numeric, rel=1e-9)
+
+
+@seed(20261217)
+@settings(max_examples=40, deadline=None)
+@given(n_modes=st.integers(1, 6), zeta=st.floats(0.005, 0.3), data=st.data())
+def test_quadrature_of_a_flat_segment_equals_the_closed_form(n_modes, zeta, data):
+    # The quadrature (for sloped segments) run on a flat one, against the closed form.
+    transfer = draw_transfer(data, n_modes, zeta, (5.0, 900.0), 10.0)
+    f_lo, f_hi, level = 3.0, 1200.0, 0.7
+    numeric = quadrature_rows(*transfer.rows, f_lo, f_hi, level, 0.0, np.array([0, 2]),
+                              QUADRATURE_RTOL, MAX_PANELS)
+    exact = moment_rows(*transfer.rows, np.array([f_lo]), np.array([f_hi]), np.array([level]),
+                        True, True)
+    np.testing.assert_allclose(numeric, exact, rtol=1e-9, atol=1e-9 * np.abs(exact).max())
+
+
+@seed(20261218)
+@settings(max_examples=25, deadline=None)
+@given(n_modes=st.integers(1, 5), zeta=st.floats(0.01, 0.3), slope=st.floats(0.5, 6.0),
+       sign=st.sampled_from([-1.0, 1.0]), data=st.data())
+def test_quadrature_of_a_sloped_segment_equals_numpy_quadrature(n_modes, zeta, slope, sign,
+                                                                data):
+    # A power law of `slope` dB/octave times |H|^2, against the package's numpy quadrature
+    # (the direct-FRF reference's) of the transfer evaluated by its own loop.
+    transfer = draw_transfer(data, n_modes, zeta, (30.0, 700.0), 5.0)
+    psd = psd_from_g2([20.0, 1000.0], [0.04, 0.04 * 50.0 ** (sign * slope / 3.0103)])
+    assert not psd.is_flat
+    for order in (0, 2):
+        numeric = integrate_adaptive(lambda f, k=order: f**k * np.abs(transfer(f)) ** 2 * psd(f),
+                                     resonance_edges(transfer, 20.0, 1000.0), rtol=1e-12)
+        assert spectral_moment(transfer, psd, order) == pytest.approx(numeric, rel=1e-8)

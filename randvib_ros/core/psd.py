@@ -88,10 +88,10 @@ class PsdSpec:
         return bool(np.all(self.exponents == 0.0))
 
     @cached_property
-    def segments(self) -> tuple[tuple[float, float, bool], ...]:
-        """Each segment's lower and upper end [Hz] and whether it is flat."""
+    def segments(self) -> tuple[tuple[float, float, float, float], ...]:
+        """Each segment's ends [Hz], level at its lower end [(m/s^2)^2/Hz] and exponent [-]."""
         return tuple(zip(self.freq_hz[:-1].tolist(), self.freq_hz[1:].tolist(),
-                         (self.exponents == 0.0).tolist()))
+                         self.level[:-1].tolist(), self.exponents.tolist()))
 
     @property
     def slopes_db_per_octave(self) -> np.ndarray:

@@ -110,29 +110,6 @@ class ModalTransfer:
         """The transfers along the leading batch axis (`a, b = transfer`)."""
         return (self[k] for k in range(self.numerators.shape[0]))
 
-    def reshape(self, *shape) -> ModalTransfer:
-        """The same transfers with batch shape `shape`."""
-        j = self.freq_hz.shape[-1]
-        return ModalTransfer(self.constant.reshape(*shape),
-                             self.numerators.reshape(*shape, j, 3),
-                             np.broadcast_to(self.freq_hz, self.numerators.shape[:-1])
-                             .reshape(*shape, j),
-                             np.broadcast_to(self.zeta, self.numerators.shape[:-1])
-                             .reshape(*shape, j))
-
-    def take(self, rows: np.ndarray) -> ModalTransfer:
-        """Rows `rows` of a flat (1-D batch) transfer."""
-        return ModalTransfer(self.constant[rows], self.numerators[rows], self.freq_hz[rows],
-                             self.zeta[rows])
-
-    def at_rows(self, freq_hz: np.ndarray) -> np.ndarray:
-        """Evaluate row i of a flat transfer at freq_hz[i, :] [Hz]: shape of `freq_hz`."""
-        f = np.asarray(freq_hz, float)[:, None, :]
-        fj = self.freq_hz[..., None]
-        denominator = fj**2 - f**2 + 2j * self.zeta[..., None] * fj * f
-        a, b, c = (self.numerators[..., k, None] for k in range(3))
-        return self.constant[:, None] + ((a + b * f + c * f**2) / denominator).sum(axis=1)
-
     def pole_residue(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """
         Partial fractions H(f) = h + sum_k [r_k / (f - p_k) - conj(r_k) / (f + conj(p_k))].
@@ -446,20 +423,132 @@ def spectral_moments(transfer: ModalTransfer, psd: PsdSpec,
                                      [orders[row] for row in closed])
         for row, value in zip(closed, exact):
             totals[row] += value
-    rows = None                   # the batch as rows, for the quadrature of sloped segments
-    for f_lo, f_hi, flat in psd.segments:
-        for row, order in enumerate(orders):
-            if flat and row in closed:
-                continue
-            rows = transfer.reshape(-1) if rows is None else rows
-            lo, hi, owner = _resonance_panels(rows.freq_hz, rows.zeta, f_lo, f_hi)
-
-            def integrand(index, f, order=order, rows=rows):
-                return f**order * squared_magnitude(rows.take(index).at_rows(f)) * psd(f)
-
-            totals[row] += integrate_panels(integrand, lo, hi, owner,
-                                            rows.constant.shape[0]).reshape(batch_shape)
+    for f_lo, f_hi, level, exponent in psd.segments:
+        wanted = [row for row, order in enumerate(orders)
+                  if not (exponent == 0.0 and row in closed)]
+        if wanted:
+            values = quadrature_rows(*transfer.rows, f_lo, f_hi, level, exponent,
+                                     np.array([orders[row] for row in wanted]),
+                                     QUADRATURE_RTOL, MAX_PANELS)
+            for row, value in zip(wanted, values):
+                totals[row] += value.reshape(batch_shape)
     return totals
+
+
+MAX_PANELS = 100000
+"""Most panels one row's quadrature refines on a segment, which bounds its time [-]."""
+
+_RESONANCE_MARKS = np.array([-8.0, -2.0, -0.5, 0.0, 0.5, 2.0, 8.0])
+"""First panel edges around each resonance, in half-power half-widths zeta f_j [-]."""
+
+_STACK_DEPTH = 64
+"""Bisection levels a panel can go through before its ends meet in double precision [-]."""
+
+
+@kernel
+def quadrature_rows(constant, numerators, fj, zeta, f_lo, f_hi, level, exponent, orders, rtol,
+                    max_panels):
+    """
+    Int f^order |H|^2 S(f) df over one PSD segment for each row and order (n_orders, R).
+
+    S(f) = level (f / f_lo)^exponent on [f_lo, f_hi] [Hz]; rows as `_evaluate_parts`;
+    orders (n_orders,) int. Each row starts from panels with edges at and around every
+    resonance (`_RESONANCE_MARKS`); a panel is integrated by 10-point Gauss-Legendre whole
+    and in two halves, and bisected (depth first) until the two differ by at most its share
+    of `rtol` of the row's first estimate, or by what rounding can resolve; the halves' sum is
+    kept, so the error is well below the tolerance. No power law times a rational function
+    has an elementary integral, hence the quadrature here and the closed form on flat
+    segments.
+    """
+    rows, modes = numerators.shape[0], numerators.shape[1]
+    n_orders = len(orders)
+    shared = fj.shape[0] == 1
+    out = np.zeros((n_orders, rows))
+    marks = len(_RESONANCE_MARKS)
+    edges = np.empty(2 + modes * marks)
+    capacity = len(edges) + _STACK_DEPTH
+    stack_lo, stack_hi = np.empty(capacity), np.empty(capacity)
+    stack_whole = np.empty((capacity, n_orders))
+    left, right = np.empty(n_orders), np.empty(n_orders)
+    estimate = np.empty(n_orders)
+    rounding = 64 * 2.220446049250313e-16
+    span = f_hi - f_lo
+    for r in range(rows):
+        q = 0 if shared else r
+        edges[0], edges[1] = f_lo, f_hi
+        for k in range(modes):
+            for m in range(marks):
+                mark = fj[q, k] * (1.0 + zeta[q, k] * _RESONANCE_MARKS[m])
+                edges[2 + k * marks + m] = min(max(mark, f_lo), f_hi)
+        ordered = np.sort(edges)
+        count = 0
+        estimate[:] = 0.0
+        for e in range(len(ordered) - 1):
+            if ordered[e + 1] > ordered[e]:
+                stack_lo[count], stack_hi[count] = ordered[e], ordered[e + 1]
+                _gauss_panel(constant, numerators, fj, zeta, r, q, ordered[e], ordered[e + 1],
+                             f_lo, level, exponent, orders, stack_whole[count])
+                estimate += stack_whole[count]
+                count += 1
+        for o in range(n_orders):
+            estimate[o] = abs(estimate[o]) if estimate[o] != 0.0 else 1.0
+        refined = 0
+        while count > 0:
+            count -= 1
+            lo, hi = stack_lo[count], stack_hi[count]
+            mid = 0.5 * (lo + hi)
+            _gauss_panel(constant, numerators, fj, zeta, r, q, lo, mid, f_lo, level, exponent,
+                         orders, left)
+            _gauss_panel(constant, numerators, fj, zeta, r, q, mid, hi, f_lo, level, exponent,
+                         orders, right)
+            done = mid <= lo or mid >= hi or refined >= max_panels or count + 2 > capacity
+            if not done:
+                done = True
+                for o in range(n_orders):
+                    error = abs(left[o] + right[o] - stack_whole[count, o])
+                    if (error > rtol * estimate[o] * (hi - lo) / span
+                            and error > rounding * (abs(left[o]) + abs(right[o]))):
+                        done = False
+            refined += 1
+            if done:
+                for o in range(n_orders):
+                    out[o, r] += left[o] + right[o]
+            else:
+                stack_lo[count], stack_hi[count] = lo, mid
+                stack_whole[count] = left
+                stack_lo[count + 1], stack_hi[count + 1] = mid, hi
+                stack_whole[count + 1] = right
+                count += 2
+    return out
+
+
+@kernel
+def _gauss_panel(constant, numerators, fj, zeta, r, q, lo, hi, f_ref, level, exponent, orders,
+                 out):
+    """10-point Gauss-Legendre integrals over [lo, hi] of f^order |H_r|^2 S into `out`."""
+    half, centre = 0.5 * (hi - lo), 0.5 * (hi + lo)
+    out[:] = 0.0
+    for g in range(len(_GAUSS_NODES)):
+        f = centre + half * _GAUSS_NODES[g]
+        value = half * _GAUSS_WEIGHTS[g] * _row_power(constant, numerators, fj, zeta, r, q, f)
+        value *= level * (f / f_ref) ** exponent
+        for o in range(len(orders)):
+            out[o] += value * f ** orders[o]
+
+
+@kernel
+def _row_power(constant, numerators, fj, zeta, r, q, f):
+    """|H|^2 of row r (with the modes of row q of f_j and zeta) at one frequency f [Hz]."""
+    re, im = constant[r].real, constant[r].imag
+    square = f * f
+    for k in range(numerators.shape[1]):
+        a = fj[q, k] * fj[q, k] - square              # num / (a + i b) = num (a - i b) / |.|^2
+        b = 2.0 * zeta[q, k] * fj[q, k] * f
+        scale = 1.0 / (a * a + b * b)
+        num = numerators[r, k, 0] + numerators[r, k, 1] * f + numerators[r, k, 2] * square
+        re += (num.real * a + num.imag * b) * scale
+        im += (num.imag * a - num.real * b) * scale
+    return re * re + im * im
 
 
 def integrate_adaptive(func, edges: np.ndarray, rtol: float = QUADRATURE_RTOL,
@@ -550,19 +639,3 @@ def _gauss(func, owner: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarra
         block = slice(start, start + step)
         values[block] = func(owner[block], points[block])
     return half * (values @ _GAUSS_WEIGHTS)
-
-
-_RESONANCE_MARKS = np.array([-8.0, -2.0, -0.5, 0.0, 0.5, 2.0, 8.0])
-"""Panel edges around each resonance, in half-power half-widths zeta f_j [-]."""
-
-
-def _resonance_panels(freq_hz: np.ndarray, zeta: np.ndarray, f_lo: float, f_hi: float):
-    """Initial panels over [f_lo, f_hi] for each row: edges at and around every resonance."""
-    marks = (freq_hz[..., None] * (1 + zeta[..., None] * _RESONANCE_MARKS))
-    marks = marks.reshape(len(freq_hz), -1)
-    ends = np.broadcast_to([f_lo, f_hi], (len(freq_hz), 2))
-    edges = np.sort(np.clip(np.concatenate([ends, marks], axis=1), f_lo, f_hi), axis=1)
-    lo, hi = edges[:, :-1], edges[:, 1:]
-    keep = hi > lo
-    owner = np.broadcast_to(np.arange(len(freq_hz))[:, None], lo.shape)
-    return lo[keep], hi[keep], owner[keep]
