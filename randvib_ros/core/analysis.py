@@ -31,6 +31,7 @@ from randvib_ros.core.spectral import (
     ModalTransfer,
     spectral_moment,
     spectral_moments,
+    summed_power_at,
 )
 
 POINTS_PER_OCTAVE = 48
@@ -277,7 +278,7 @@ class BareResponse:
 
     def psd_at(self, freq_hz: float, base_psd: PsdSpec) -> float:
         """Its PSD at one frequency `freq_hz` [Hz] under `base_psd` [(m/s^2)^2/Hz]."""
-        return float(self.transfer.power(freq_hz).sum() * base_psd(freq_hz))
+        return summed_power_at(*self.transfer.rows, freq_hz) * base_psd(freq_hz)
 
 
 class PlacementCache:

@@ -537,6 +537,15 @@ def _gauss_panel(constant, numerators, fj, zeta, r, q, lo, hi, f_ref, level, exp
 
 
 @kernel
+def summed_power_at(constant, numerators, fj, zeta, f):
+    """Sum over the rows of |H|^2 at one frequency f [Hz]; rows as `_evaluate_parts`."""
+    total = 0.0
+    for r in range(numerators.shape[0]):
+        total += _row_power(constant, numerators, fj, zeta, r, 0 if fj.shape[0] == 1 else r, f)
+    return total
+
+
+@kernel
 def _row_power(constant, numerators, fj, zeta, r, q, f):
     """|H|^2 of row r (with the modes of row q of f_j and zeta) at one frequency f [Hz]."""
     re, im = constant[r].real, constant[r].imag
