@@ -31,7 +31,7 @@ from randvib_ros.core.spectral import (
     ModalTransfer,
     spectral_moment,
     spectral_moments,
-    summed_power_at,
+    summed_power,
 )
 
 POINTS_PER_OCTAVE = 48
@@ -278,7 +278,8 @@ class BareResponse:
 
     def psd_at(self, freq_hz: float, base_psd: PsdSpec) -> float:
         """Its PSD at one frequency `freq_hz` [Hz] under `base_psd` [(m/s^2)^2/Hz]."""
-        return summed_power_at(*self.transfer.rows, freq_hz) * base_psd(freq_hz)
+        power = summed_power(*self.transfer.rows, np.array([freq_hz], float))[0]
+        return float(power) * base_psd(freq_hz)
 
 
 class PlacementCache:

@@ -537,12 +537,14 @@ def _gauss_panel(constant, numerators, fj, zeta, r, q, lo, hi, f_ref, level, exp
 
 
 @kernel
-def summed_power_at(constant, numerators, fj, zeta, f):
-    """Sum over the rows of |H|^2 at one frequency f [Hz]; rows as `_evaluate_parts`."""
-    total = 0.0
-    for r in range(numerators.shape[0]):
-        total += _row_power(constant, numerators, fj, zeta, r, 0 if fj.shape[0] == 1 else r, f)
-    return total
+def summed_power(constant, numerators, fj, zeta, f):
+    """Sum over the rows of |H|^2 at each frequency f (n,) [Hz]; rows as `_evaluate_parts`."""
+    out = np.zeros(len(f))
+    for i in range(len(f)):
+        for r in range(numerators.shape[0]):
+            out[i] += _row_power(constant, numerators, fj, zeta, r,
+                                 0 if fj.shape[0] == 1 else r, f[i])
+    return out
 
 
 @kernel
