@@ -15,9 +15,12 @@ OUTPUT := output
 
 .PHONY: setup test lint run clean
 
+# Last, the installed package's kernels go into numba's cache (-P: that package, not the
+# source tree's), so that a node starts in a second instead of compiling for tens of seconds.
 setup: $(STAMP)
 	scripts/build_interfaces.sh $(VENV)
 	$(PIP) --no-deps --no-build-isolation --force-reinstall .
+	$(PY) -P -c 'from randvib_ros.core.analysis import warm_up; warm_up()'
 
 $(STAMP):
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)

@@ -22,7 +22,7 @@ stop_node() {
 trap stop_node EXIT
 
 echo "== service call: component at node 8, x, f_c = 144.4 Hz, mu = 0.001 (paper case A)"
-"$bin/randvib" ros call --node 8 --direction x --fc 144.4 --mu 0.001 --no-arrays
+"$bin/randvib" ros call --node 8 --direction x --fc 144.4 --mu 0.001 --no-arrays --timeout 60
 echo "== sweep action: 120 f_c x 3 mu, case A"
 "$bin/randvib" ros sweep --node 8 --direction x --fc 20:500:120 --mu 0.001,0.01,0.1 \
     --plot "$out/sweep.png" --json > "$out/sweep.json"

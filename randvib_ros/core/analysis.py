@@ -18,13 +18,12 @@ from randvib_ros.core.coupled import (
     bare_transfer,
     component_transfer,
     flat_psd_response,
-    solve_coupled,
 )
 from randvib_ros.core.damping import DEFAULT_DAMPING_RATIO, Damping, as_damping
 from randvib_ros.core.errors import InputError, require, show
 from randvib_ros.core.estimates import expected_peak_factor, miles_rms
 from randvib_ros.core.excitation import parse_axis, parse_excitation
-from randvib_ros.core.modal import ModalModel, ModeSelection, select_modes
+from randvib_ros.core.modal import ModalModel, ModeSelection, select_modes, solve_modes
 from randvib_ros.core.psd import PsdSpec
 from randvib_ros.core.receptance import ReceptanceTransfer
 from randvib_ros.core.spectral import (
@@ -33,6 +32,7 @@ from randvib_ros.core.spectral import (
     spectral_moments,
     summed_power,
 )
+from randvib_ros.core.truss import assemble_truss, paper_truss
 
 POINTS_PER_OCTAVE = 48
 """Density of the default output frequency grid [1/octave]."""
@@ -683,9 +683,27 @@ def _grid_resolution_notes(grid: np.ndarray, coupled_freq: np.ndarray, damping: 
 
 
 def warm_up() -> None:
-    """Load the compiled kernels now (compiling them on first use), not at the first request."""
-    modes = solve_coupled(np.array([10.0]), np.array([1.0]), np.ones((1, 1)), np.ones(1), 1.0,
-                          5.0)
-    pair = component_transfer(modes, Damping.constant(DEFAULT_DAMPING_RATIO), 'modal', 5.0)
-    pair(np.array([1.0, 2.0]))
-    spectral_moments(pair, PsdSpec(np.array([1.0, 20.0]), np.array([1.0, 1.0])), (0, 2))
+    """
+    Compile, or load from numba's on-disk cache, every kernel evaluations and sweeps run.
+
+    Evaluations and sweeps of the paper truss on a flat and a sloped PSD, by 'modal' and
+    'paper', take each compiled path with the argument types of a real request. The node
+    calls it at start-up so that its first request is answered at full speed; `make setup`
+    calls it after installing, since compiling everything takes tens of seconds, once per
+    installation, and loading it from the cache about a second.
+    """
+    from randvib_ros.core.sweep import sweep_component  # sweep imports this module
+
+    model = solve_modes(assemble_truss(paper_truss()), 'warm-up')
+    component = dict(node_id=8, direction='x', mass_ratio=1e-3)
+    flat = PsdSpec(np.array([1.0, 500.0]), np.ones(2))
+    sloped = PsdSpec(np.array([1.0, 20.0, 500.0]), np.array([1.0, 2.0, 2.0]))
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', RandvibWarning)
+        for psd in (flat, sloped):
+            placements = PlacementCache(model, psd, capacity=2)
+            for method in ('modal', 'paper'):
+                evaluate_component(model, psd, placements=placements, method=method,
+                                   hard_mounted_frequency_hz=100.0, **component)
+                sweep_component(model, psd, fc_hz=[50.0, 100.0], mu=[1e-3], node_id=8,
+                                direction='x', method=method)
