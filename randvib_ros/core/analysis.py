@@ -30,7 +30,6 @@ from randvib_ros.core.spectral import (
     ModalTransfer,
     spectral_moment,
     spectral_moments,
-    summed_power,
 )
 from randvib_ros.core.truss import assemble_truss, paper_truss
 
@@ -278,8 +277,7 @@ class BareResponse:
 
     def psd_at(self, freq_hz: float, base_psd: PsdSpec) -> float:
         """Its PSD at one frequency `freq_hz` [Hz] under `base_psd` [(m/s^2)^2/Hz]."""
-        power = summed_power(*self.transfer.rows, np.array([freq_hz], float))[0]
-        return float(power) * base_psd(freq_hz)
+        return float(self.transfer.power(freq_hz).sum()) * base_psd(freq_hz)
 
 
 class PlacementCache:
@@ -690,7 +688,7 @@ def warm_up() -> None:
     'paper', take each compiled path with the argument types of a real request. The node
     calls it at start-up so that its first request is answered at full speed; `make setup`
     calls it after installing, since compiling everything takes tens of seconds, once per
-    installation, and loading it from the cache about a second.
+    installation, and loading it from the cache about half a second.
     """
     from randvib_ros.core.sweep import sweep_component  # sweep imports this module
 

@@ -84,7 +84,7 @@ class PsdSpec:
 
     @cached_property
     def is_flat(self) -> bool:
-        """True when every segment is flat (a staircase of constant levels)."""
+        """True when every segment is flat: one level over the whole band."""
         return bool(np.all(self.exponents == 0.0))
 
     @cached_property

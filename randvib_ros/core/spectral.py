@@ -441,6 +441,9 @@ MAX_PANELS = 100000
 _RESONANCE_MARKS = np.array([-8.0, -2.0, -0.5, 0.0, 0.5, 2.0, 8.0])
 """First panel edges around each resonance, in half-power half-widths zeta f_j [-]."""
 
+_ROUNDING = 64 * float(np.finfo(float).eps)
+"""Smallest difference between a panel's two estimates that is not rounding, relative [-]."""
+
 _STACK_DEPTH = 64
 """Bisection levels a panel can go through before its ends meet in double precision [-]."""
 
@@ -471,7 +474,6 @@ def quadrature_rows(constant, numerators, fj, zeta, f_lo, f_hi, level, exponent,
     stack_whole = np.empty((capacity, n_orders))
     left, right = np.empty(n_orders), np.empty(n_orders)
     estimate = np.empty(n_orders)
-    rounding = 64 * 2.220446049250313e-16
     span = f_hi - f_lo
     for r in range(rows):
         q = 0 if shared else r
@@ -507,7 +509,7 @@ def quadrature_rows(constant, numerators, fj, zeta, f_lo, f_hi, level, exponent,
                 for o in range(n_orders):
                     error = abs(left[o] + right[o] - stack_whole[count, o])
                     if (error > rtol * estimate[o] * (hi - lo) / span
-                            and error > rounding * (abs(left[o]) + abs(right[o]))):
+                            and error > _ROUNDING * (abs(left[o]) + abs(right[o]))):
                         done = False
             refined += 1
             if done:
@@ -527,39 +529,15 @@ def _gauss_panel(constant, numerators, fj, zeta, r, q, lo, hi, f_ref, level, exp
                  out):
     """10-point Gauss-Legendre integrals over [lo, hi] of f^order |H_r|^2 S into `out`."""
     half, centre = 0.5 * (hi - lo), 0.5 * (hi + lo)
+    points = centre + half * _GAUSS_NODES
+    power = power_rows(constant[r:r + 1], numerators[r:r + 1], fj[q:q + 1], zeta[q:q + 1],
+                       points)[0]
     out[:] = 0.0
-    for g in range(len(_GAUSS_NODES)):
-        f = centre + half * _GAUSS_NODES[g]
-        value = half * _GAUSS_WEIGHTS[g] * _row_power(constant, numerators, fj, zeta, r, q, f)
-        value *= level * (f / f_ref) ** exponent
+    for g in range(len(points)):
+        f = points[g]
+        value = half * _GAUSS_WEIGHTS[g] * power[g] * level * (f / f_ref) ** exponent
         for o in range(len(orders)):
             out[o] += value * f ** orders[o]
-
-
-@kernel
-def summed_power(constant, numerators, fj, zeta, f):
-    """Sum over the rows of |H|^2 at each frequency f (n,) [Hz]; rows as `_evaluate_parts`."""
-    out = np.zeros(len(f))
-    for i in range(len(f)):
-        for r in range(numerators.shape[0]):
-            out[i] += _row_power(constant, numerators, fj, zeta, r,
-                                 0 if fj.shape[0] == 1 else r, f[i])
-    return out
-
-
-@kernel
-def _row_power(constant, numerators, fj, zeta, r, q, f):
-    """|H|^2 of row r (with the modes of row q of f_j and zeta) at one frequency f [Hz]."""
-    re, im = constant[r].real, constant[r].imag
-    square = f * f
-    for k in range(numerators.shape[1]):
-        a = fj[q, k] * fj[q, k] - square              # num / (a + i b) = num (a - i b) / |.|^2
-        b = 2.0 * zeta[q, k] * fj[q, k] * f
-        scale = 1.0 / (a * a + b * b)
-        num = numerators[r, k, 0] + numerators[r, k, 1] * f + numerators[r, k, 2] * square
-        re += (num.real * a + num.imag * b) * scale
-        im += (num.imag * a - num.real * b) * scale
-    return re * re + im * im
 
 
 def integrate_adaptive(func, edges: np.ndarray, rtol: float = QUADRATURE_RTOL,
@@ -610,7 +588,6 @@ def integrate_panels(func, lo: np.ndarray, hi: np.ndarray, owner: np.ndarray, n_
     span = (np.bincount(owner, weights=hi - lo, minlength=n_owners))[owner]
     whole = _gauss(func, owner, lo, hi)
     accepted = np.zeros(n_owners)
-    rounding = 64 * np.finfo(float).eps
     while True:
         mid = 0.5 * (lo + hi)
         left, right = _gauss(func, owner, lo, mid), _gauss(func, owner, mid, hi)
@@ -619,7 +596,7 @@ def integrate_panels(func, lo: np.ndarray, hi: np.ndarray, owner: np.ndarray, n_
         scale = np.where(scale > 0, scale, 1.0)[owner]
         error = np.abs(halves - whole)
         done = ((error <= rtol * scale * (hi - lo) / span)
-                | (error <= rounding * (np.abs(left) + np.abs(right)))
+                | (error <= _ROUNDING * (np.abs(left) + np.abs(right)))
                 | (mid <= lo) | (mid >= hi))
         if 2 * np.count_nonzero(~done) > max_panels:
             done[:] = True                  # tolerance out of reach: keep the best estimate

@@ -31,7 +31,7 @@ from randvib_ros.core.estimates import miles_rms
 from randvib_ros.core.modal import ModalModel
 from randvib_ros.core.psd import PsdSpec
 from randvib_ros.core.receptance import component_mean_square, mount_receptance
-from randvib_ros.core.spectral import spectral_moment, summed_power
+from randvib_ros.core.spectral import spectral_moment
 
 CHUNK_BYTES = 64 << 20
 """Working memory the chunks of points in flight may use together [bytes]."""
@@ -200,7 +200,7 @@ def miles_sigmas(placement: Placement, psd: PsdSpec, fc_hz) -> np.ndarray:
     """
     fc = np.atleast_1d(np.asarray(fc_hz, float))
     bare = bare_transfer(*placement.structure, placement.damping)
-    s_yc = summed_power(*bare.rows, fc) * psd(fc)
+    s_yc = bare.power(fc).sum(axis=0) * psd(fc)
     q = 1.0 / (2.0 * placement.damping.at(fc))
     return np.array([miles_rms(f, s, qf) for f, s, qf in zip(fc, s_yc, q)])
 
