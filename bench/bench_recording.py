@@ -40,7 +40,10 @@ def set_log_path(node, executor, value: str) -> None:
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
     from rcl_interfaces.srv import SetParameters
 
-    client = node.create_client(SetParameters, f'{TARGET}/set_parameters')
+    from randvib_ros.node.client import client_qos
+
+    client = node.create_client(SetParameters, f'{TARGET}/set_parameters',
+                                qos_profile=client_qos())
     if not client.wait_for_service(timeout_sec=30):
         raise SystemExit('bench: no parameter service')
     future = client.call_async(SetParameters.Request(parameters=[Parameter(
@@ -68,7 +71,7 @@ def main() -> int:
     from rclpy.node import Node
     from rclpy.signals import SignalHandlerOptions
 
-    from randvib_ros.node.tools import call_with_retry
+    from randvib_ros.node.client import call_with_resends, client_qos
     from randvib_ros.recording.reader import LogReader
 
     folder = tempfile.mkdtemp(prefix='bench_recording_')
@@ -81,7 +84,8 @@ def main() -> int:
     node = Node('bench_recording_client', context=context)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
-    client = node.create_client(EvaluateComponent, f'{TARGET}/evaluate_component')
+    client = node.create_client(EvaluateComponent, f'{TARGET}/evaluate_component',
+                                qos_profile=client_qos())
     try:
         if not client.wait_for_service(timeout_sec=60):
             raise SystemExit('bench: evaluate service not available')
@@ -91,7 +95,7 @@ def main() -> int:
             times = []
             for fc in fcs:
                 started = time.perf_counter()
-                response = call_with_retry(executor, client, EvaluateComponent.Request(
+                response = call_with_resends(executor, client, EvaluateComponent.Request(
                     hard_mounted_frequency=fc, **REQUEST), timeout_s=60.0)
                 times.append(time.perf_counter() - started)
                 if not response.success:

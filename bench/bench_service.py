@@ -159,10 +159,13 @@ class Caller:
         self.node = Node(name, context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
-        self.evaluate = self.node.create_client(EvaluateComponent, SERVICE)
-        self.canned = self.node.create_client(EvaluateComponent, CANNED)
-        self.trigger = self.node.create_client(Trigger, TRIGGER)
-        self.plain_trigger = self.node.create_client(Trigger, PLAIN_TRIGGER)
+        from randvib_ros.node.client import client_qos
+
+        qos = client_qos()
+        self.evaluate = self.node.create_client(EvaluateComponent, SERVICE, qos_profile=qos)
+        self.canned = self.node.create_client(EvaluateComponent, CANNED, qos_profile=qos)
+        self.trigger = self.node.create_client(Trigger, TRIGGER, qos_profile=qos)
+        self.plain_trigger = self.node.create_client(Trigger, PLAIN_TRIGGER, qos_profile=qos)
         self.request_type, self.trigger_request = EvaluateComponent.Request, Trigger.Request()
 
     def wait(self, timeout_s: float = 60.0, all_services: bool = True) -> None:
@@ -174,9 +177,9 @@ class Caller:
 
     def call(self, client, request):
         """One round trip (sent again if the answer is lost); the response."""
-        from randvib_ros.node.tools import call_with_retry
+        from randvib_ros.node.client import call_with_resends
 
-        return call_with_retry(self.executor, client, request, timeout_s=60.0)
+        return call_with_resends(self.executor, client, request, timeout_s=60.0)
 
     def evaluate_once(self, fc: float):
         """One evaluate round trip at f_c [Hz]; the response."""

@@ -2,8 +2,11 @@
 Soak: many concurrent clients call the evaluate service of a node process on loopback.
 
 Starts ``randvib_node`` as a subprocess (namespace ``/soak``), then ``--clients`` client
-processes that each send their share of ``--calls`` evaluate requests back to back (a new
-request as soon as the previous answer arrives, f_c and mu varied per call). Every request
+processes of ``--clients-per-process`` service clients each, which send their share of
+``--calls`` evaluate requests back to back (each client sends its next request as soon as its
+previous answer arrives, f_c and mu varied per call), optionally beside ``--stress`` busy-loop
+processes. The clients use `randvib_ros.client.client_qos()` or, with ``--qos default``,
+rclpy's default client QoS, to show what that default loses. Every request
 must come back ``success: true`` with a finite sigma within ``--timeout`` seconds; anything
 else counts as a failed call (requests are not resent, so a lost one counts). Meanwhile the
 node's resident memory (VmRSS from /proc) is sampled against the number of calls answered.
@@ -18,6 +21,9 @@ slope times the calls is small next to the samples' spread).
 Usage::
 
     python bench/bench_soak.py                      # 1e5 calls, 4 clients
+    python bench/bench_soak.py --calls 1000000      # the long soak
+    python bench/bench_soak.py --calls 7680 --clients 4 --clients-per-process 16 --stress 2 \
+        --timeout 20 [--qos default]                # 64 clients under CPU stress
     python bench/bench_soak.py --calls 1000 --json out.json
 
 Loopback only (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST); ROS_DOMAIN_ID is kept if set, else
@@ -62,50 +68,84 @@ def rss_kb(pid: int) -> int:
     raise RuntimeError(f'no VmRSS for pid {pid}')
 
 
-def client_main(index: int, calls: int, timeout_s: float, ready, go, done_counter, results):
-    """One client process: wait for the service, then `calls` requests back to back."""
+def busy_loop(stop) -> None:
+    """A process that keeps one core busy until `stop` is set (the CPU stress of a run)."""
+    while not stop.is_set():
+        sum(range(10_000))
+
+
+def client_main(index: int, calls: int, per_process: int, qos: str, timeout_s: float, ready,
+                go, done_counter, results):
+    """
+    One client process: `per_process` service clients on one node, `calls` requests in all.
+
+    Each client has one request in flight at a time and sends its next one as soon as its
+    answer arrives, so `per_process` requests are in flight at once.
+    """
     from randvib_interfaces.srv import EvaluateComponent
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
+    from randvib_ros.node.client import client_qos
+
     context = Context()
     rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node(f'soak_client_{index}', context=context)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
-    client = node.create_client(EvaluateComponent, f'{NAMESPACE}/randvib/evaluate_component')
+    extra = {'qos_profile': client_qos()} if qos == 'client' else {}
+    clients = [node.create_client(EvaluateComponent, f'{NAMESPACE}/randvib/evaluate_component',
+                                  **extra) for _ in range(per_process)]
     latencies = array.array('d')
     failures: list[str] = []
+
+    def request(k: int):
+        return EvaluateComponent.Request(
+            node_id=8, direction='x', hard_mounted_frequency=20.0 + (k * 7 + index) % 480,
+            mass_ratio=0.001 * (1 + k % 50))
+
     try:
-        if not client.wait_for_service(timeout_sec=30.0):
-            raise RuntimeError('no evaluate service after 30 s')
-        # One request first, so that discovery of the reply path is done before timing.
-        warm = client.call_async(EvaluateComponent.Request(
-            node_id=8, direction='x', hard_mounted_frequency=100.0, mass_ratio=0.01))
-        executor.spin_until_future_complete(warm, timeout_sec=30.0)
+        for client in clients:
+            if not client.wait_for_service(timeout_sec=30.0):
+                raise RuntimeError('no evaluate service after 30 s')
+            # One request first, so that discovery of the reply path is done before timing.
+            warm = client.call_async(request(0))
+            executor.spin_until_future_complete(warm, timeout_sec=30.0)
         ready.release()
         go.wait()
-        for k in range(calls):
-            request = EvaluateComponent.Request(
-                node_id=8, direction='x', hard_mounted_frequency=20.0 + (k * 7 + index) % 480,
-                mass_ratio=0.001 * (1 + k % 50))
-            started = time.perf_counter()
-            future = client.call_async(request)
-            executor.spin_until_future_complete(future, timeout_sec=timeout_s)
-            elapsed = time.perf_counter() - started
-            if not future.done():
-                failures.append(f'no answer in {timeout_s} s (call {k})')
-                client.remove_pending_request(future)
-            else:
-                response = future.result()
-                if not (response.success and math.isfinite(response.sigma_g)):
-                    failures.append(f'call {k}: success={response.success} '
-                                    f'message={response.message!r}')
-            latencies.append(elapsed)
-            with done_counter.get_lock():
-                done_counter.value += 1
+        sent = 0
+        in_flight = {}                     # client index -> (call number, future, start time)
+
+        def send(slot: int) -> None:
+            nonlocal sent
+            in_flight[slot] = (sent, clients[slot].call_async(request(sent)),
+                               time.perf_counter())
+            sent += 1
+
+        for slot in range(min(per_process, calls)):
+            send(slot)
+        while in_flight:
+            executor.spin_once(timeout_sec=0.05)
+            now = time.perf_counter()
+            for slot, (k, future, started) in list(in_flight.items()):
+                if future.done():
+                    response = future.result()
+                    if not (response.success and math.isfinite(response.sigma_g)):
+                        failures.append(f'call {k}: success={response.success} '
+                                        f'message={response.message!r}')
+                elif now - started > timeout_s:
+                    failures.append(f'no answer in {timeout_s} s (call {k})')
+                    clients[slot].remove_pending_request(future)
+                else:
+                    continue
+                latencies.append(now - started)
+                del in_flight[slot]
+                with done_counter.get_lock():
+                    done_counter.value += 1
+                if sent < calls:
+                    send(slot)
     except Exception as exc:                     # reported, then the parent fails the run
         failures.append(f'client {index}: {type(exc).__name__}: {exc}')
         ready.release()
@@ -136,7 +176,7 @@ def slope(xs, ys) -> float:
 
 
 def run(calls: int, clients: int, timeout_s: float, warmup: float, sample_s: float,
-        log_path: Path) -> dict:
+        log_path: Path, per_process: int = 1, qos: str = 'client', stress: int = 0) -> dict:
     """Run one soak; the figures as a dict."""
     env = ros_environment()
     os.environ.update({k: env[k] for k in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID',
@@ -152,8 +192,11 @@ def run(calls: int, clients: int, timeout_s: float, warmup: float, sample_s: flo
     done, results = spawn.Value('l', 0), spawn.Queue()
     shares = [calls // clients + (1 if k < calls % clients else 0) for k in range(clients)]
     workers = [spawn.Process(target=client_main,
-                             args=(k, shares[k], timeout_s, ready, go, done, results))
+                             args=(k, shares[k], per_process, qos, timeout_s, ready, go, done,
+                                   results))
                for k in range(clients)]
+    stop_stress = spawn.Event()
+    stressors = [spawn.Process(target=busy_loop, args=(stop_stress,)) for _ in range(stress)]
     samples: list[tuple[float, int, int]] = []
     outcome: dict = {}
     try:
@@ -162,6 +205,8 @@ def run(calls: int, clients: int, timeout_s: float, warmup: float, sample_s: flo
         for _ in workers:
             if not ready.acquire(timeout=120):
                 raise RuntimeError('a client did not get ready in 120 s')
+        for stressor in stressors:
+            stressor.start()
         rss_start = rss_kb(node.pid)
         started = time.monotonic()
         samples.append((0.0, 0, rss_start))
@@ -193,6 +238,9 @@ def run(calls: int, clients: int, timeout_s: float, warmup: float, sample_s: flo
         outcome = {
             'calls': len(latencies),
             'clients': clients,
+            'clients_per_process': per_process,
+            'client_qos': qos,
+            'stress_processes': stress,
             'failed_calls': len(failures),
             'first_failures': failures[:5],
             'wall_s': wall,
@@ -214,6 +262,9 @@ def run(calls: int, clients: int, timeout_s: float, warmup: float, sample_s: flo
         }
     finally:
         go.set()
+        stop_stress.set()
+        for stressor in stressors:
+            stressor.join(timeout=5)
         for worker in workers:
             if worker.is_alive():
                 worker.join(timeout=5)
@@ -241,7 +292,15 @@ def machine() -> dict:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--calls', type=int, default=100_000)
-    parser.add_argument('--clients', type=int, default=4)
+    parser.add_argument('--clients', type=int, default=4, help='client processes')
+    parser.add_argument('--clients-per-process', type=int, default=1,
+                        help='service clients in each client process, each with a call in '
+                             'flight')
+    parser.add_argument('--qos', choices=('client', 'default'), default='client',
+                        help="the clients' QoS: randvib_ros.client.client_qos() or rclpy's "
+                             'default (keep last 10)')
+    parser.add_argument('--stress', type=int, default=0,
+                        help='busy-loop processes running beside the node and the clients')
     parser.add_argument('--timeout', type=float, default=30.0,
                         help='seconds one call may take before it counts as failed')
     parser.add_argument('--warmup', type=float, default=0.1,
@@ -250,12 +309,15 @@ def main(argv=None) -> int:
     parser.add_argument('--json', type=Path, default=ROOT / 'bench/results/bench_soak.json')
     parser.add_argument('--log', type=Path, default=Path('/tmp/bench_soak_node.log'))
     args = parser.parse_args(argv)
-    outcome = run(args.calls, args.clients, args.timeout, args.warmup, args.sample, args.log)
+    outcome = run(args.calls, args.clients, args.timeout, args.warmup, args.sample, args.log,
+                  args.clients_per_process, args.qos, args.stress)
     outcome['machine'] = machine()
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(outcome, indent=2) + '\n')
     rss, lat = outcome['rss_kb'], outcome['latency_ms']
-    print(f"{outcome['calls']} calls from {outcome['clients']} clients in "
+    print(f"{outcome['calls']} calls from {outcome['clients']} x "
+          f"{outcome['clients_per_process']} clients ({outcome['client_qos']} QoS, "
+          f"{outcome['stress_processes']} busy-loop processes) in "
           f"{outcome['wall_s']:.1f} s ({outcome['calls_per_s']:.0f}/s), "
           f"{outcome['failed_calls']} failed; latency p50 {lat['p50']:.2f} ms, "
           f"p99 {lat['p99']:.2f} ms, max {lat['max']:.1f} ms")

@@ -23,14 +23,19 @@ import time
 from randvib_interfaces.action import Sweep
 from randvib_interfaces.srv import EvaluateComponent
 import rclpy
-from rclpy.action import ActionClient
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
+from randvib_ros.node.client import (
+    call_with_resends,
+    evaluate_client,
+    get_parameters,
+    set_parameters,
+    sweep_client,
+)
 from randvib_ros.node.server import latched_qos, node_executor
-from randvib_ros.node.tools import RETRY_S, call_with_retry
 
 # Read by rcl when a context is initialised (not at import), inherited by child processes.
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
@@ -40,6 +45,9 @@ os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
 
 ROOT = Path(__file__).resolve().parents[1]
 TIMEOUT_S = 15.0
+STARTUP_TIMEOUT_S = 60.0
+"""How long a test waits for a node to appear: a node process on a loaded machine can take
+tens of seconds to import and warm up."""
 
 
 def clean_shared_memory() -> None:
@@ -85,11 +93,10 @@ class Client:
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
         self.target = target.rstrip('/')
-        self.evaluate = self.node.create_client(EvaluateComponent,
-                                                f'{self.target}/evaluate_component')
-        self.sweep = ActionClient(self.node, Sweep, f'{self.target}/sweep')
+        self.evaluate = evaluate_client(self.node, self.target)
+        self.sweep = sweep_client(self.node, self.target)
 
-    def wait_ready(self, timeout_s: float = TIMEOUT_S) -> None:
+    def wait_ready(self, timeout_s: float = STARTUP_TIMEOUT_S) -> None:
         """Wait for the evaluate service and the sweep action server."""
         assert self.evaluate.wait_for_service(timeout_sec=timeout_s), 'no evaluate service'
         assert self.sweep.wait_for_server(timeout_sec=timeout_s), 'no sweep action server'
@@ -102,25 +109,22 @@ class Client:
 
     def call(self, timeout_s: float = TIMEOUT_S, **fields) -> EvaluateComponent.Response:
         """One evaluate request with these fields (sent again if its answer is lost)."""
-        return call_with_retry(self.executor, self.evaluate,
-                               EvaluateComponent.Request(**fields), timeout_s)
+        return call_with_resends(self.executor, self.evaluate,
+                                 EvaluateComponent.Request(**fields), timeout_s)
+
+    def get_parameters(self, *names: str) -> dict:
+        """The node's values of the parameters `names`, by name."""
+        return get_parameters(self.node, self.executor, self.target, names, TIMEOUT_S)
+
+    def set_parameters(self, **values):
+        """Set the node's parameters; each one's SetParametersResult, by name."""
+        return set_parameters(self.node, self.executor, self.target, values, TIMEOUT_S)
 
     def send_goal(self, feedback: list | None = None, **fields):
-        """
-        Send a sweep goal; its accepted goal handle. Feedback messages go to `feedback`.
-
-        A goal whose answer is lost (see `call_with_retry`) is sent again, as a new goal.
-        """
+        """Send a sweep goal once; its accepted goal handle. Feedback goes to `feedback`."""
         callback = None if feedback is None else (lambda m: feedback.append(m.feedback))
-        deadline = time.monotonic() + TIMEOUT_S
-        while True:
-            future = self.sweep.send_goal_async(Sweep.Goal(**fields), feedback_callback=callback)
-            self.executor.spin_until_future_complete(
-                future, timeout_sec=max(0.0, min(RETRY_S, deadline - time.monotonic())))
-            if future.done():
-                break
-            assert time.monotonic() < deadline, f'no answer to the goal in {TIMEOUT_S} s'
-        handle = future.result()
+        handle = self.wait(self.sweep.send_goal_async(Sweep.Goal(**fields),
+                                                      feedback_callback=callback))
         assert handle.accepted
         return handle
 

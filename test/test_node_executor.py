@@ -8,6 +8,7 @@ from rclpy.node import Node
 from ros_support import TIMEOUT_S, ros_context
 from std_srvs.srv import Trigger
 
+from randvib_ros.node.client import client_qos
 from randvib_ros.node.executor import ServingExecutor
 
 CALLS = 3
@@ -39,7 +40,8 @@ def test_inline_group_runs_in_the_spinning_thread_and_the_rest_on_the_pool():
         client_executor.add_node(client_node)
         try:
             for name in ('inline', 'pooled'):
-                client = client_node.create_client(Trigger, f'executor_test/{name}')
+                client = client_node.create_client(Trigger, f'executor_test/{name}',
+                                                   qos_profile=client_qos())
                 assert client.wait_for_service(timeout_sec=TIMEOUT_S)
                 for _ in range(CALLS):
                     future = client.call_async(Trigger.Request())

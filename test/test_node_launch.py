@@ -5,7 +5,6 @@ import signal
 import sys
 
 import pytest
-from rcl_interfaces.srv import GetParameters
 from ros_support import ROOT, Client, Process, ros_context
 from ros_support import node_command as node_process_command
 import yaml
@@ -102,11 +101,8 @@ def test_node_starts_from_params_files(tmp_path, truss):
             client = Client(context, target='/pf/randvib')
             try:
                 client.wait_ready()
-                getter = client.node.create_client(GetParameters, '/pf/randvib/get_parameters')
-                assert getter.wait_for_service(timeout_sec=10)
                 names = ['model', 'psd', 'damping_ratio', 'modes', 'method']
-                values = client.wait(getter.call_async(GetParameters.Request(names=names)))
-                got = [v.string_value if v.type == 4 else v.double_value for v in values.values]
+                got = list(client.get_parameters(*names).values())
                 assert got == ['builtin:paper_truss', 'gevs-acceptance', 0.03, 'all', 'modal']
                 response = client.call(node_id=8, direction='x', hard_mounted_frequency=144.4,
                                        mass_ratio=0.001)

@@ -6,6 +6,7 @@ import signal
 import sys
 import time
 
+from action_msgs.msg import GoalStatus, GoalStatusArray
 import pytest
 from ros_support import ROOT, Client, Process, ros_context
 from ros_support import node_command as node_process_command
@@ -85,7 +86,7 @@ def test_call_refused_exits_2_with_the_reason(launched, capsys):
     status, out, err = run(capsys, 'ros', 'call', '--target', '/truss_a/randvib', '--node',
                            '99', '--fc', '144.4', '--mu', '0.01')
     assert status == 2
-    assert yaml.safe_load(out)['success'] is False
+    assert out == ''                                  # no zeroed response beside the reason
     assert err == 'randvib: error: node_id must be a free node of the model (2-13), got 99\n'
 
 
@@ -155,19 +156,39 @@ def test_echo_times_out_and_refuses_unknown_topics(launched, capsys):
                    "'/randvib/chatter'\n")
 
 
-def test_sweep_tool_cancels_on_ctrl_c(launched, tmp_path):
+@pytest.mark.parametrize('sig, status', [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_sweep_tool_cancels_on_ctrl_c_and_sigterm(launched, tmp_path, sig, status):
     _, clients = launched
+    client = clients['truss_b']
+    statuses = {}                                     # goal id -> statuses seen, in order
+
+    def on_status(message):
+        for entry in message.status_list:
+            seen = statuses.setdefault(bytes(entry.goal_info.goal_id.uuid), [])
+            if not seen or seen[-1] != entry.status:
+                seen.append(entry.status)
+
+    subscription = client.node.create_subscription(
+        GoalStatusArray, '/truss_b/randvib/sweep/_action/status', on_status, 10)
     tool = Process([sys.executable, '-m', 'randvib_ros.cli', 'ros', 'sweep', '--target',
                     '/truss_b/randvib', '--node', '8', '--fc', '20:2000:2000', '--mu',
                     ','.join(['0.01'] * 500)], tmp_path / 'sweep.log')
-    deadline = time.monotonic() + 30
-    while 'sweep: ' not in tool.output() and time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert 'sweep: ' in tool.output(), tool.output()
-    assert tool.stop(signal.SIGINT) == 130
-    assert tool.output().splitlines()[-1] == 'randvib: sweep cancelled'
-    response = clients['truss_b'].call(node_id=8, direction='x', hard_mounted_frequency=100.0,
-                                       mass_ratio=0.01)
+    try:
+        deadline = time.monotonic() + 30
+        while 'sweep: ' not in tool.output() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert 'sweep: ' in tool.output(), tool.output()
+        assert tool.stop(sig) == status
+        assert tool.output().splitlines()[-1] == 'randvib: sweep cancelled'
+        # The node itself ended the tool's goal (the one it was executing) as cancelled.
+        def cancelled():
+            running = [s for s in statuses.values() if GoalStatus.STATUS_EXECUTING in s]
+            return len(running) == 1 and running[0][-1] == GoalStatus.STATUS_CANCELED
+        assert client.spin_until(cancelled), statuses
+    finally:
+        client.node.destroy_subscription(subscription)
+    response = client.call(node_id=8, direction='x', hard_mounted_frequency=100.0,
+                           mass_ratio=0.01)
     assert response.success                             # the node kept serving
 
 

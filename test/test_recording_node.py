@@ -14,9 +14,6 @@ import numpy as np
 import pytest
 from randvib_interfaces.msg import ModelInfo, SweepResult
 from randvib_interfaces.srv import EvaluateComponent
-from rcl_interfaces.msg import Parameter as ParameterMsg
-from rcl_interfaces.msg import ParameterType, ParameterValue
-from rcl_interfaces.srv import SetParameters
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 from ros_support import (
@@ -56,17 +53,9 @@ def request_fields(request):
     return {k: getattr(request, k) for k in EvaluateComponent.Request.get_fields_and_field_types()}
 
 
-def set_parameter(client, target, name, value):
-    setter = client.node.create_client(SetParameters, f'{target}/set_parameters')
-    try:
-        assert setter.wait_for_service(timeout_sec=TIMEOUT_S)
-        request = SetParameters.Request(parameters=[ParameterMsg(
-            name=name, value=ParameterValue(type=ParameterType.PARAMETER_STRING,
-                                            string_value=value))])
-        result = client.wait(setter.call_async(request)).results[0]
-        assert result.successful, result.reason
-    finally:
-        client.node.destroy_client(setter)
+def set_parameter(client, name, value):
+    result = client.set_parameters(**{name: value})[name]
+    assert result.successful, result.reason
 
 
 def logged_calls(path, ns, unanswered_allowed=0):
@@ -258,13 +247,13 @@ def test_log_path_parameter_turns_recording_on_and_off(tmp_path, context):
         client.wait_ready()
         client.call(**CALLS[0])
         assert not first.exists()
-        set_parameter(client, '/toggle/randvib', 'log_path', str(first))
+        set_parameter(client, 'log_path', str(first))
         client.call(**dict(CALLS[0], hard_mounted_frequency=101.0))
-        set_parameter(client, '/toggle/randvib', 'log_path', '')
+        set_parameter(client, 'log_path', '')
         assert LogReader(first).complete                     # closed when switched off
         client.call(**dict(CALLS[0], hard_mounted_frequency=102.0))
-        set_parameter(client, '/toggle/randvib', 'psd', 'gevs-acceptance')
-        set_parameter(client, '/toggle/randvib', 'log_path', str(second))
+        set_parameter(client, 'psd', 'gevs-acceptance')
+        set_parameter(client, 'log_path', str(second))
         client.call(**dict(CALLS[0], hard_mounted_frequency=103.0))
     finally:
         client.close()

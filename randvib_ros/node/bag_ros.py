@@ -24,8 +24,9 @@ from rclpy.serialization import deserialize_message
 from randvib_ros import __version__
 from randvib_ros.core.errors import InputError
 from randvib_ros.node.bag import open_log
+from randvib_ros.node.client import ClientError, client_node, get_parameters, resolve_name
 from randvib_ros.node.recorder import make_topic, message_definition
-from randvib_ros.node.tools import client_node, interruptible, resolve_name
+from randvib_ros.node.tools import interruptible
 from randvib_ros.recording.layout import (
     METADATA_NAME,
     SERVICE_EVENT_SUFFIX,
@@ -102,26 +103,15 @@ def _topic_plan(node, target: str, names: list[str]) -> list[tuple[str, str, boo
 
 def _node_parameters(node, executor, target: str) -> dict | None:
     """The randvib parameters of the node `target` (None if it does not answer)."""
-    from rcl_interfaces.srv import GetParameters
-
     from randvib_ros.node.settings import PARAMETERS
 
-    client = node.create_client(GetParameters, resolve_name(target, 'get_parameters'))
     try:
-        if not client.wait_for_service(timeout_sec=PARAMETERS_TIMEOUT_S):
-            return None
-        future = client.call_async(GetParameters.Request(names=[p.name for p in PARAMETERS]))
-        executor.spin_until_future_complete(future, timeout_sec=PARAMETERS_TIMEOUT_S)
-        if not future.done():
-            return None
-        values = {}
-        for spec, value in zip(PARAMETERS, future.result().values):
-            values[spec.name] = {1: value.bool_value, 2: value.integer_value,
-                                 3: value.double_value, 4: value.string_value}.get(
-                                     value.type, spec.default)
-        return values
-    finally:
-        node.destroy_client(client)
+        values = get_parameters(node, executor, target, [p.name for p in PARAMETERS],
+                                PARAMETERS_TIMEOUT_S)
+    except ClientError:
+        return None
+    return {spec.name: spec.default if values[spec.name] is None else values[spec.name]
+            for spec in PARAMETERS}
 
 
 def run_record(args) -> int:

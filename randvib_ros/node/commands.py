@@ -18,6 +18,9 @@ EXIT_FAILED = 1
 EXIT_INTERRUPTED = 130
 """Stopped by Ctrl-C (a sweep is cancelled on the node first)."""
 
+EXIT_TERMINATED = 143
+"""Stopped by SIGTERM (128 + 15; a sweep is cancelled on the node first)."""
+
 
 def _add_target(parser) -> None:
     parser.add_argument('--target', default=DEFAULT_TARGET,

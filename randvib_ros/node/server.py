@@ -90,6 +90,10 @@ REQUEST_QUEUE_DEPTH = 256
 """Evaluate requests the service holds while it computes. ROS's default of 10 silently drops
 the oldest requests, which then never get an answer, as soon as more than 10 clients wait."""
 
+MAX_WAITING_GOALS = 256
+"""Sweep goals the node holds behind the running one; a goal beyond them is aborted at once
+with the reason (an action can only reject a goal without one)."""
+
 SHUTDOWN_POLL_S = 0.2
 """How often the node checks that its context is still valid [s] (see `_wake_on_shutdown`)."""
 
@@ -117,6 +121,17 @@ def service_qos() -> QoSProfile:
     return QoSProfile(depth=REQUEST_QUEUE_DEPTH, history=HistoryPolicy.KEEP_LAST,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
+
+
+def action_server_qos() -> dict[str, QoSProfile]:
+    """
+    The sweep action's goal, result and cancel services: `service_qos()` each.
+
+    ROS's default depth of 10 dropped goals when 100 arrived at once: they were never
+    answered. The feedback and status topics keep rclpy's defaults.
+    """
+    return {f'{service}_service_qos_profile': service_qos()
+            for service in ('goal', 'result', 'cancel')}
 
 
 def _descriptor(spec) -> ParameterDescriptor:
@@ -158,6 +173,7 @@ class RandvibNode(Node):
         self._sweep_lock = threading.Lock()
         self._active_goal = None
         self._waiting_goals: collections.deque = collections.deque()
+        self._overflow_goals: set[int] = set()
         self._stopping = threading.Event()
 
         self._model_info_pub = self.create_publisher(ModelInfo, '~/model_info', latched_qos())
@@ -179,7 +195,8 @@ class RandvibNode(Node):
         self._sweep_server = ActionServer(
             self, Sweep, '~/sweep', execute_callback=self.execute_sweep,
             goal_callback=self.on_goal, handle_accepted_callback=self.on_goal_accepted,
-            cancel_callback=self.on_cancel, callback_group=MutuallyExclusiveCallbackGroup())
+            cancel_callback=self.on_cancel, callback_group=MutuallyExclusiveCallbackGroup(),
+            **action_server_qos())
         self.publish_model_info()
         self.get_logger().info(
             f'model {self._settings.model.source} ({self._settings.model.mode_count} modes, '
@@ -343,18 +360,32 @@ class RandvibNode(Node):
         return CancelResponse.ACCEPT
 
     def on_goal_accepted(self, goal_handle) -> None:
-        """Start the goal now, or after the sweeps already accepted (one runs at a time)."""
+        """
+        Start the goal now, or after the sweeps already accepted (one runs at a time).
+
+        A goal beyond `MAX_WAITING_GOALS` waiting ones starts too, to be aborted at once.
+        """
         with self._sweep_lock:
             start = self._active_goal is None
             if start:
                 self._active_goal = goal_handle
-            else:
+            elif len(self._waiting_goals) < MAX_WAITING_GOALS:
                 self._waiting_goals.append(goal_handle)
+            else:
+                self._overflow_goals.add(id(goal_handle))
+                start = True
         if start:
             goal_handle.execute()
 
     def execute_sweep(self, goal_handle) -> Sweep.Result:
         """Run one sweep goal, then start the next waiting one."""
+        with self._sweep_lock:
+            overflow = id(goal_handle) in self._overflow_goals
+            self._overflow_goals.discard(id(goal_handle))
+        if overflow:
+            goal_handle.abort()
+            return Sweep.Result(success=False, message=(
+                f'sweep queue full: {MAX_WAITING_GOALS} goals wait already; send it later'))
         try:
             return self._run_sweep(goal_handle)
         finally:

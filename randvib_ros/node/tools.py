@@ -1,16 +1,15 @@
 """
 Client tools behind `randvib ros call|sweep|echo`: a short-lived node per command.
 
-Each tool runs in its own rclpy context without rclpy's signal handlers, so Ctrl-C arrives
-as KeyboardInterrupt: `sweep` then cancels its goal on the node before it exits.
+Each tool runs in its own rclpy context without rclpy's signal handlers: Ctrl-C arrives as
+KeyboardInterrupt and SIGTERM as `Terminated` (a KeyboardInterrupt), on which `sweep`
+cancels its goal on the node before it exits. Every client is a `randvib_ros.client` one.
 """
 
 from __future__ import annotations
 
 import contextlib
-import itertools
 import json
-import os
 import signal
 import sys
 import time
@@ -18,17 +17,12 @@ import time
 from randvib_interfaces.action import Sweep
 from randvib_interfaces.msg import ModelInfo, SweepResult
 from randvib_interfaces.srv import EvaluateComponent
-import rclpy
-from rclpy.action import ActionClient
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 import yaml
 
 from randvib_ros.cli import EXIT_BAD_INPUT, parse_float_list
 from randvib_ros.core.errors import InputError
-from randvib_ros.node.commands import EXIT_FAILED, EXIT_INTERRUPTED
+from randvib_ros.node.client import ClientError, RandvibClient, client_node, resolve_name
+from randvib_ros.node.commands import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_TERMINATED
 from randvib_ros.node.convert import float_array, grid_from_sweep_result, message_to_dict
 from randvib_ros.node.server import latched_qos
 
@@ -38,40 +32,9 @@ TOPIC_TYPES = {'sweep_results': SweepResult, 'model_info': ModelInfo}
 ARRAY_FIELDS = ('frequency_hz', 'interface_psd', 'component_psd')
 """Response fields `call --no-arrays` leaves out."""
 
-RETRY_S = 2.0
-"""Seconds without an answer after which an evaluate request is sent again [s]."""
 
-SERVER_GONE_S = 3.0
-"""Seconds a running sweep's action server may be missing from the graph before `sweep`
-gives up on it [s] (the node stopped or crashed)."""
-
-_counter = itertools.count()
-
-
-class ToolError(Exception):
-    """A ROS-side failure of a tool (no server, timeout): one line, exit status 1."""
-
-
-def resolve_name(target: str, name: str) -> str:
-    """The absolute name of `name` under the node `target` ('/ns/randvib' + '/sweep')."""
-    return '/' + '/'.join(part for part in (target.strip('/'), name.strip('/')) if part)
-
-
-@contextlib.contextmanager
-def client_node(kind: str):
-    """A node in a fresh context with a single-threaded executor, torn down on exit."""
-    context = Context()
-    rclpy.init(args=['randvib'], context=context,
-               signal_handler_options=SignalHandlerOptions.NO)
-    node = Node(f'randvib_{kind}_{os.getpid()}_{next(_counter)}', context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    try:
-        yield node, executor
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        context.try_shutdown()
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where Ctrl-C raises KeyboardInterrupt, so that both clean up alike."""
 
 
 def dump(data: dict, as_json: bool) -> str:
@@ -81,73 +44,61 @@ def dump(data: dict, as_json: bool) -> str:
     return yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=99).rstrip()
 
 
-def call_with_retry(executor, client, request, timeout_s: float, retry_s: float = RETRY_S):
-    """
-    Call an idempotent service; send the request again when no answer comes in `retry_s` [s].
-
-    A server drops its response when it has not yet discovered the client's response reader
-    (rmw_fastrtps waits 100 ms, then logs 'client will not receive response'), which a fresh
-    client on a loaded machine runs into although `wait_for_service` succeeded. Raises
-    `ToolError` after `timeout_s` [s] without an answer.
-    """
-    deadline = time.monotonic() + timeout_s
-    while True:
-        future = client.call_async(request)
-        executor.spin_until_future_complete(
-            future, timeout_sec=max(0.0, min(retry_s, deadline - time.monotonic())))
-        if future.done():
-            return future.result()
-        client.remove_pending_request(future)
-        if time.monotonic() >= deadline:
-            raise ToolError(f'service {client.srv_name}: no answer after {timeout_s:g} s')
-
-
-def _wait(executor, future, timeout_s: float | None, what: str):
-    executor.spin_until_future_complete(future, timeout_sec=timeout_s)
-    if not future.done():
-        raise ToolError(f'{what}: no answer after {timeout_s:g} s')
-    return future.result()
-
-
-def _fail(exc: ToolError) -> int:
+def _fail(exc: Exception) -> int:
     print(f'randvib: error: {exc}', file=sys.stderr)
     return EXIT_FAILED
 
 
+def _interrupted(exc: KeyboardInterrupt) -> int:
+    """The exit status for Ctrl-C (130) or SIGTERM (143)."""
+    return EXIT_TERMINATED if isinstance(exc, Terminated) else EXIT_INTERRUPTED
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated()
+
+
+@contextlib.contextmanager
+def interruptible():
+    """
+    Make Ctrl-C raise KeyboardInterrupt and SIGTERM `Terminated` inside the block.
+
+    Also when SIGINT was ignored as Python started (a background job of a shell without job
+    control), which Python then leaves ignored.
+    """
+    previous_int = signal.signal(signal.SIGINT, signal.default_int_handler)
+    previous_term = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous_int)
+        signal.signal(signal.SIGTERM, previous_term)
+
+
 # --- call --------------------------------------------------------------------------------------
 
-def call_evaluate(target: str, request: EvaluateComponent.Request, timeout_s: float = 10.0
-                  ) -> EvaluateComponent.Response:
-    """Call `<target>/evaluate_component` once and return the response."""
-    name = resolve_name(target, 'evaluate_component')
-    with client_node('call') as (node, executor):
-        client = node.create_client(EvaluateComponent, name)
-        if not client.wait_for_service(timeout_sec=timeout_s):
-            raise ToolError(f'service {name} not available after {timeout_s:g} s')
-        return call_with_retry(executor, client, request, timeout_s)
-
-
 def run_call(args) -> int:
-    """`randvib ros call`: print the response; exit 2 if the node refused the request."""
+    """`randvib ros call`: print the response; only the reason (exit 2) if it was refused."""
     request = EvaluateComponent.Request(
         component_mass=args.mass, mass_ratio=args.mu, hard_mounted_frequency=args.fc,
         node_id=args.node, direction=args.direction, excitation_direction=args.excitation,
         damping_ratio=args.damping, modes=args.modes, method=args.method)
     try:
-        with interruptible():
-            response = call_evaluate(args.target, request, args.timeout)
-    except ToolError as exc:
+        with interruptible(), RandvibClient(args.target, timeout_s=args.timeout,
+                                            kind='call') as client:
+            response = client.evaluate(request)
+    except ClientError as exc:
         return _fail(exc)
-    except KeyboardInterrupt:
-        return EXIT_INTERRUPTED
+    except KeyboardInterrupt as exc:
+        return _interrupted(exc)
+    if not response.success:
+        print(f'randvib: error: {response.message}', file=sys.stderr)
+        return EXIT_BAD_INPUT
     data = message_to_dict(response)
     if args.no_arrays:
         for field in ARRAY_FIELDS:
             data.pop(field)
     print(dump(data, args.json))
-    if not response.success:
-        print(f'randvib: error: {response.message}', file=sys.stderr)
-        return EXIT_BAD_INPUT
     return 0
 
 
@@ -185,64 +136,6 @@ class ProgressBar:
             self.stream.flush()
 
 
-def run_sweep_goal(target: str, goal: Sweep.Goal, timeout_s: float = 10.0, feedback=None):
-    """
-    Send a sweep goal to `<target>/sweep` and wait for its result.
-
-    `feedback(msg)` gets each Sweep.Feedback. On KeyboardInterrupt the goal is cancelled on
-    the node and the interrupt re-raised once the node has answered. Returns the action's
-    GetResult response (`status`, `result`).
-    """
-    name = resolve_name(target, 'sweep')
-    with client_node('sweep') as (node, executor):
-        client = ActionClient(node, Sweep, name)
-        try:
-            if not client.wait_for_server(timeout_sec=timeout_s):
-                raise ToolError(f'action {name} not available after {timeout_s:g} s')
-            sent = client.send_goal_async(
-                goal, feedback_callback=None if feedback is None
-                else (lambda message: feedback(message.feedback)))
-            handle = _wait(executor, sent, timeout_s, f'action {name}')
-            if not handle.accepted:
-                raise ToolError(f'action {name} rejected the goal (the node is stopping)')
-            result = handle.get_result_async()
-            try:
-                _wait_for_result(executor, client, result, name)
-            except KeyboardInterrupt:
-                _wait(executor, handle.cancel_goal_async(), timeout_s, f'cancel on {name}')
-                _wait(executor, result, timeout_s, f'action {name}')
-                raise
-            return result.result()
-        finally:
-            client.destroy()
-
-
-def _wait_for_result(executor, client, result, name: str) -> None:
-    """Spin until `result` is done; `ToolError` once the server is gone for `SERVER_GONE_S`."""
-    last_seen = time.monotonic()
-    while not result.done():
-        executor.spin_once(timeout_sec=0.1)          # short waits keep Ctrl-C responsive
-        if client.server_is_ready():
-            last_seen = time.monotonic()
-        elif time.monotonic() - last_seen > SERVER_GONE_S:
-            raise ToolError(f'action {name} went away before the sweep ended')
-
-
-@contextlib.contextmanager
-def interruptible():
-    """
-    Make Ctrl-C raise KeyboardInterrupt inside the block, on which the tools clean up.
-
-    Also when SIGINT was ignored as Python started (a background job of a shell without job
-    control), which Python then leaves ignored.
-    """
-    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-
-
 def run_sweep(args) -> int:
     """`randvib ros sweep`: run the action with a progress bar, print the sweep result."""
     goal = Sweep.Goal(
@@ -252,16 +145,16 @@ def run_sweep(args) -> int:
         damping_ratio=args.damping, modes=args.modes, method=args.method)
     bar = ProgressBar()
     try:
-        with interruptible():
-            answer = run_sweep_goal(args.target, goal, args.timeout,
-                                    lambda fb: bar.update(fb.points_done, fb.points_total))
-    except ToolError as exc:
+        with interruptible(), RandvibClient(args.target, timeout_s=args.timeout,
+                                            kind='sweep') as client:
+            answer = client.sweep(goal, lambda fb: bar.update(fb.points_done, fb.points_total))
+    except ClientError as exc:
         bar.close()
         return _fail(exc)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         bar.close()
         print('randvib: sweep cancelled', file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return _interrupted(exc)
     bar.close()
     result = answer.result
     if not result.success:
@@ -327,5 +220,5 @@ def run_echo(args) -> int:
     except KeyboardInterrupt:
         return 0
     if args.once and not count:
-        return _fail(ToolError(f'no message on {topic} after {args.timeout:g} s'))
+        return _fail(f'no message on {topic} after {args.timeout:g} s')
     return 0

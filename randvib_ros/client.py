@@ -1,0 +1,35 @@
+"""
+The integrators' client of randvib nodes (no command line needed).
+
+Every client of a randvib node's services and action should use `client_qos()` (and
+`action_client_qos()` for an `ActionClient`): with rclpy's default client QoS, replies are
+lost when many clients share a service. `RandvibClient` wraps both for Python callers::
+
+    from randvib_ros.client import RandvibClient
+
+    with RandvibClient('/randvib', timeout_s=10.0) as client:
+        response = client.evaluate(node_id=8, direction='x', mass_ratio=0.001,
+                                   hard_mounted_frequency=144.4)      # [-], [Hz]
+        print(response.sigma_g)                                         # [g]
+        answer = client.sweep(node_id=8, direction='x', fc_hz=[100.0, 150.0], mu=[0.01])
+        print(answer.result.result.envelope_sigma_g)                    # [g]
+"""
+
+from randvib_ros.node.client import (
+    DEFAULT_TARGET,
+    ClientError,
+    GoalRejected,
+    NoAnswer,
+    NodeUnavailable,
+    RandvibClient,
+    action_client_qos,
+    call_with_resends,
+    client_qos,
+    evaluate_client,
+    resolve_name,
+    sweep_client,
+)
+
+__all__ = ['DEFAULT_TARGET', 'ClientError', 'GoalRejected', 'NoAnswer', 'NodeUnavailable',
+           'RandvibClient', 'action_client_qos', 'call_with_resends', 'client_qos',
+           'evaluate_client', 'resolve_name', 'sweep_client']

@@ -1,0 +1,372 @@
+"""
+Clients of a randvib node: the QoS every client uses, and a client for the service and action.
+
+Imported by integrators as `randvib_ros.client`; the `randvib ros` and `randvib bag` tools,
+the tests and the benchmarks use it too. Why the QoS matters: a service's responses travel
+on one topic that the response reader of every client of that service receives, each
+keeping only its own. rclpy's default client QoS keeps the last 10 samples, so a client
+whose reader falls 10 responses (mostly other clients') behind loses the oldest, which can
+be its own reply: with 64 clients of one service, 227 of 7680 calls went unanswered against
+a plain rclpy server, and none with `client_qos()` (`bench/bench_clients.py` measures it).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Mapping
+import contextlib
+import itertools
+import os
+import threading
+import time
+
+from randvib_interfaces.action import Sweep
+from randvib_interfaces.srv import EvaluateComponent
+from rcl_interfaces.msg import SetParametersResult
+from rcl_interfaces.srv import GetParameters, SetParameters
+import rclpy
+from rclpy.action import ActionClient
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+
+from randvib_ros.core.errors import RandvibError
+
+DEFAULT_TARGET = '/randvib'
+"""Fully qualified name of the node a client talks to unless told otherwise."""
+
+DEFAULT_TIMEOUT_S = 10.0
+"""How long a client waits for the node to appear, and for each answer [s]."""
+
+DEFAULT_RESENDS = 3
+"""How often an unanswered request is sent again within its timeout."""
+
+SERVER_GONE_S = 3.0
+"""How long a running sweep's action server may be missing from the graph before the client
+gives up on it [s] (the node stopped or crashed)."""
+
+SPIN_S = 0.1
+"""Longest single wait of a client's executor [s]: short waits keep Ctrl-C responsive."""
+
+_names = itertools.count()
+
+
+class ClientError(RandvibError, RuntimeError):
+    """A call to a randvib node failed on the ROS side."""
+
+
+class NodeUnavailable(ClientError):
+    """The node's service or action is not on the graph: not started, or gone."""
+
+
+class NoAnswer(ClientError):
+    """The node is on the graph but did not answer in time, resends included."""
+
+
+class GoalRejected(ClientError):
+    """The node refused to take a sweep goal (it is shutting down)."""
+
+
+def client_qos() -> QoSProfile:
+    """
+    The QoS of every client of a randvib node's services: reliable, keep all, volatile.
+
+    Keep-all makes the client's response reader hold every response until the client has
+    taken it, so a reply cannot be pushed out by other clients' replies (see the module).
+    The C++ equivalent is ``rclcpp::ServicesQoS().keep_all()``.
+    """
+    return QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def action_client_qos() -> dict[str, QoSProfile]:
+    """
+    `rclpy.action.ActionClient` keyword arguments for a randvib node's sweep action.
+
+    An action is three services (goal, cancel, result), each as exposed to lost replies as
+    the evaluate service, so each gets `client_qos()`.
+    """
+    return {f'{service}_service_qos_profile': client_qos()
+            for service in ('goal', 'result', 'cancel')}
+
+
+def resolve_name(target: str, name: str) -> str:
+    """The absolute name of `name` under the node `target` ('/ns/randvib' + '/sweep')."""
+    return '/' + '/'.join(part for part in (target.strip('/'), name.strip('/')) if part)
+
+
+def evaluate_client(node: Node, target: str = DEFAULT_TARGET):
+    """A client of `<target>/evaluate_component` on `node`, with `client_qos()`."""
+    return node.create_client(EvaluateComponent, resolve_name(target, 'evaluate_component'),
+                              qos_profile=client_qos())
+
+
+def sweep_client(node: Node, target: str = DEFAULT_TARGET) -> ActionClient:
+    """A client of the action `<target>/sweep` on `node`, with `action_client_qos()`."""
+    return ActionClient(node, Sweep, resolve_name(target, 'sweep'), **action_client_qos())
+
+
+@contextlib.contextmanager
+def client_node(kind: str, context: Context | None = None):
+    """
+    A node named after `kind` with a single-threaded executor, torn down on exit.
+
+    In `context`, or in a fresh one without rclpy's signal handlers (so that Ctrl-C arrives
+    as KeyboardInterrupt), shut down on exit. Yields (node, executor).
+    """
+    own = context is None
+    if own:
+        context = Context()
+        rclpy.init(args=['randvib'], context=context,
+                   signal_handler_options=SignalHandlerOptions.NO)
+    node = Node(f'randvib_{kind}_{os.getpid()}_{next(_names)}', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    try:
+        yield node, executor
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        if own:
+            context.try_shutdown()
+
+
+def wait_for(executor, future, timeout_s: float | None) -> bool:
+    """Spin `executor` in short waits until `future` is done or `timeout_s` [s] passed."""
+    deadline = None if timeout_s is None else time.monotonic() + timeout_s
+    while not future.done():
+        remaining = SPIN_S if deadline is None else min(SPIN_S, deadline - time.monotonic())
+        if remaining <= 0:
+            break
+        executor.spin_once(timeout_sec=remaining)
+    return future.done()
+
+
+def call_with_resends(executor, client, request, timeout_s: float = DEFAULT_TIMEOUT_S,
+                      resends: int = DEFAULT_RESENDS):
+    """
+    Call an idempotent service; send the request again when its answer does not come.
+
+    The wait of `timeout_s` [s] is split into `resends` + 1 equal parts, the request sent at
+    the start of each. A resend covers the one loss `client_qos()` does not prevent: a server
+    drops a response when it has not yet discovered the client's response reader
+    (rmw_fastrtps waits 100 ms for it), which a fresh client on a loaded machine runs into
+    although `wait_for_service` succeeded. Raises `NodeUnavailable` when the service leaves
+    the graph, `NoAnswer` when no answer comes.
+    """
+    share = timeout_s / (resends + 1)
+    for _ in range(resends + 1):
+        future = client.call_async(request)
+        if wait_for(executor, future, share):
+            return future.result()
+        client.remove_pending_request(future)
+        if not client.service_is_ready():
+            raise NodeUnavailable(f'service {client.srv_name} left the graph before it '
+                                  'answered (the node stopped or crashed)')
+    raise NoAnswer(f'service {client.srv_name}: no answer after {timeout_s:g} s '
+                   f'({resends} resends)')
+
+
+def get_parameters(node: Node, executor, target: str, names: Iterable[str],
+                   timeout_s: float = DEFAULT_TIMEOUT_S) -> dict[str, object]:
+    """The values of the parameters `names` of the node `target` (None for an unset one)."""
+    names = list(names)
+    response = _parameter_call(node, executor, target, GetParameters,
+                               GetParameters.Request(names=names), timeout_s)
+    return {name: parameter_value_to_python(value)
+            for name, value in zip(names, response.values)}
+
+
+def set_parameters(node: Node, executor, target: str, values: Mapping[str, object],
+                   timeout_s: float = DEFAULT_TIMEOUT_S) -> dict[str, SetParametersResult]:
+    """
+    Set parameters of the node `target`, each on its own; the result of each, by name.
+
+    A value's Python type gives the parameter type (float, int, str, bool, lists of them):
+    a node refuses 600 for a double parameter, so pass 600.0.
+    """
+    request = SetParameters.Request(
+        parameters=[Parameter(name, value=value).to_parameter_msg()
+                    for name, value in values.items()])
+    response = _parameter_call(node, executor, target, SetParameters, request, timeout_s)
+    return dict(zip(values, response.results))
+
+
+def _parameter_call(node: Node, executor, target: str, srv_type, request, timeout_s: float):
+    """One call of a parameter service of `target` (get_parameters, set_parameters)."""
+    service = 'get_parameters' if srv_type is GetParameters else 'set_parameters'
+    client = node.create_client(srv_type, resolve_name(target, service),
+                                qos_profile=client_qos())
+    try:
+        if not client.wait_for_service(timeout_sec=timeout_s):
+            raise NodeUnavailable(f'service {client.srv_name} not available after '
+                                  f'{timeout_s:g} s (is the node running, on this '
+                                  'ROS_DOMAIN_ID?)')
+        return call_with_resends(executor, client, request, timeout_s)   # both idempotent
+    finally:
+        node.destroy_client(client)
+
+
+class RandvibClient:
+    """
+    A client of one randvib node: its evaluate service and its sweep action.
+
+    It owns a ROS node in its own context (or in `context`) and spins it in the calling
+    thread during each call, so it needs no executor of the caller's. Calls are serialised
+    by a lock; for parallel calls create one client per thread.
+
+    Parameters
+    ----------
+    target : str
+        Fully qualified name of the node ('/randvib', '/truss_a/randvib').
+    timeout_s : float
+        How long to wait for the node to appear and for each answer [s].
+    resends : int
+        How often an evaluate request (idempotent) is sent again within `timeout_s`.
+    context : rclpy.context.Context, optional
+        An initialised context to create the client's node in; by default a new one, without
+        signal handlers (the caller's Ctrl-C arrives as KeyboardInterrupt), shut down by
+        `close`.
+    kind : str
+        Middle of the client node's name, 'randvib_<kind>_<pid>_<n>'.
+
+    Examples
+    --------
+    ::
+
+        with RandvibClient('/randvib') as client:
+            response = client.evaluate(node_id=8, direction='x', mass_ratio=0.001,
+                                       hard_mounted_frequency=144.4)
+            response.sigma_g                                    # [g]
+
+    """
+
+    def __init__(self, target: str = DEFAULT_TARGET, *, timeout_s: float = DEFAULT_TIMEOUT_S,
+                 resends: int = DEFAULT_RESENDS, context: Context | None = None,
+                 kind: str = 'client') -> None:
+        self.target = target
+        self.timeout_s = timeout_s
+        self.resends = resends
+        self._lock = threading.Lock()
+        self._stack = contextlib.ExitStack()
+        self.node, self.executor = self._stack.enter_context(client_node(kind, context))
+        self._evaluate = evaluate_client(self.node, target)
+        self._sweep = sweep_client(self.node, target)
+        self._stack.callback(self._sweep.destroy)
+        self._sweep_name = resolve_name(target, 'sweep')
+
+    def __enter__(self) -> RandvibClient:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Destroy the client's node (and its context if the client made it)."""
+        self._stack.close()
+
+    def wait_for_node(self, timeout_s: float | None = None) -> None:
+        """Wait up to `timeout_s` [s] (default the client's) for the service and the action."""
+        timeout_s = self.timeout_s if timeout_s is None else timeout_s
+        if not self._evaluate.wait_for_service(timeout_sec=timeout_s):
+            raise NodeUnavailable(f'service {self._evaluate.srv_name} not available after '
+                                  f'{timeout_s:g} s (is the node running, on this '
+                                  'ROS_DOMAIN_ID?)')
+        if not self._sweep.wait_for_server(timeout_sec=timeout_s):
+            raise NodeUnavailable(f'action {self._sweep_name} not available after '
+                                  f'{timeout_s:g} s')
+
+    def evaluate(self, request: EvaluateComponent.Request | None = None, **fields
+                 ) -> EvaluateComponent.Response:
+        """
+        One evaluation: `request`, or one built from `fields` (the request's field names).
+
+        Returns the response whatever its `success` (a refused request is an answer, with
+        its reason in `message`); raises `NodeUnavailable` or `NoAnswer`.
+        """
+        if request is None:
+            request = EvaluateComponent.Request(**fields)
+        with self._lock:
+            if not self._evaluate.wait_for_service(timeout_sec=self.timeout_s):
+                raise NodeUnavailable(f'service {self._evaluate.srv_name} not available '
+                                      f'after {self.timeout_s:g} s')
+            return call_with_resends(self.executor, self._evaluate, request, self.timeout_s,
+                                     self.resends)
+
+    def get_parameters(self, names: Iterable[str]) -> dict[str, object]:
+        """The node's values of the parameters `names`, by name (see `get_parameters`)."""
+        with self._lock:
+            return get_parameters(self.node, self.executor, self.target, names, self.timeout_s)
+
+    def set_parameters(self, **values) -> dict[str, SetParametersResult]:
+        """Set the node's parameters; each one's result, by name (see `set_parameters`)."""
+        with self._lock:
+            return set_parameters(self.node, self.executor, self.target, values,
+                                  self.timeout_s)
+
+    def send_goal(self, goal: Sweep.Goal,
+                  feedback: Callable[[Sweep.Feedback], None] | None = None):
+        """
+        Send a sweep goal; its accepted goal handle (`rclpy` ClientGoalHandle).
+
+        `feedback` gets each Sweep.Feedback. The goal is sent once: a goal is not idempotent
+        (a second one would run the sweep twice). Raises `NodeUnavailable`, `NoAnswer` or
+        `GoalRejected`.
+        """
+        name = self._sweep_name
+        if not self._sweep.wait_for_server(timeout_sec=self.timeout_s):
+            raise NodeUnavailable(f'action {name} not available after {self.timeout_s:g} s')
+        sent = self._sweep.send_goal_async(
+            goal, feedback_callback=None if feedback is None
+            else (lambda message: feedback(message.feedback)))
+        if not wait_for(self.executor, sent, self.timeout_s):
+            raise NoAnswer(f'action {name}: no answer to the goal after {self.timeout_s:g} s')
+        handle = sent.result()
+        if not handle.accepted:
+            raise GoalRejected(f'action {name} rejected the goal (the node is stopping)')
+        return handle
+
+    def result(self, handle):
+        """
+        Wait for the end of an accepted goal; the action's GetResult response.
+
+        Waits as long as the sweep runs; raises `NodeUnavailable` once the action server has
+        been missing from the graph for `SERVER_GONE_S`. On KeyboardInterrupt (Ctrl-C, and
+        the tools' SIGTERM) the goal is cancelled on the node, its end awaited, and the exception
+        raised again.
+        """
+        future = handle.get_result_async()
+        try:
+            self._wait_for_result(future)
+        except KeyboardInterrupt:
+            cancel = handle.cancel_goal_async()
+            wait_for(self.executor, cancel, self.timeout_s)
+            wait_for(self.executor, future, self.timeout_s)
+            raise
+        return future.result()
+
+    def sweep(self, goal: Sweep.Goal | None = None,
+              feedback: Callable[[Sweep.Feedback], None] | None = None, **fields):
+        """
+        Run a sweep: `goal`, or one built from `fields`; the action's GetResult response.
+
+        Its `status` is the goal's end (succeeded, aborted with the reason in
+        `result.message`, cancelled) and `result` the Sweep.Result. See `send_goal` and
+        `result` for what it raises.
+        """
+        if goal is None:
+            goal = Sweep.Goal(**fields)
+        with self._lock:
+            return self.result(self.send_goal(goal, feedback))
+
+    def _wait_for_result(self, future) -> None:
+        last_seen = time.monotonic()
+        while not future.done():
+            self.executor.spin_once(timeout_sec=SPIN_S)
+            if self._sweep.server_is_ready():
+                last_seen = time.monotonic()
+            elif time.monotonic() - last_seen > SERVER_GONE_S:
+                raise NodeUnavailable(f'action {self._sweep_name} went away before '
+                                      'the sweep ended')
