@@ -41,4 +41,4 @@ run: setup
 	scripts/main_job.sh
 
 clean:
-	rm -rf $(VENV) build *.egg-info $(OUTPUT)
+	rm -rf $(VENV) build *.egg-info $(OUTPUT) test/foxglove/node_modules

@@ -26,7 +26,11 @@ from randvib_ros.node.convert import (
     response_from_load,
     sweep_result_from_grid,
 )
-from randvib_ros.node.interfaces import definition_path, ensure_ament_prefix
+from randvib_ros.node.interfaces import (
+    definition_path,
+    ensure_ament_prefix,
+    written_field_type,
+)
 from randvib_ros.node.recorder import NodeRecorder, RecordingConfig, make_topic
 from randvib_ros.node.settings import settings_from_parameters
 from randvib_ros.recording.layout import (
@@ -47,6 +51,8 @@ INFO = '/randvib/model_info'
 SWEEPS = '/randvib/sweep_results'
 EVENTS = '/randvib/evaluate_component/_service_event'
 T0 = 1_700_000_000_000_000_000
+OLD_LOG = ROOT / 'test' / 'data' / 'old_schema_headers.mcap'
+"""A node log written before the schema headers named types as the fields do."""
 
 
 class FakeClock:
@@ -139,23 +145,38 @@ def test_schemas_are_the_installed_definitions(topics):
     time_text = definition_path('builtin_interfaces/msg/Time').read_text()
     assert sections(info.definition) == {'': (share / 'msg/ModelInfo.msg').read_text()}
     parts = sections(sweeps.definition)
+    assert list(parts) == ['', 'builtin_interfaces/Time']
     assert parts[''].rstrip('\n') == (share / 'msg/SweepResult.msg').read_text().rstrip('\n')
-    assert parts['builtin_interfaces/msg/Time'] == time_text
+    assert parts['builtin_interfaces/Time'] == time_text
     request, response = split_service_definition((share / 'srv/EvaluateComponent.srv')
                                                  .read_text())
+    # rosbag2's text of a service event: rosidl's three fields, then the nested types in
+    # sorted order, each headed as the field that uses it writes it
     parts = sections(events.definition)
-    assert parts[''].split() == [
-        'service_msgs/ServiceEventInfo', 'info',
-        'randvib_interfaces/EvaluateComponent_Request[<=1]', 'request',
-        'randvib_interfaces/EvaluateComponent_Response[<=1]', 'response']
+    assert list(parts) == ['', 'randvib_interfaces/srv/EvaluateComponent_Request',
+                           'randvib_interfaces/srv/EvaluateComponent_Response',
+                           'service_msgs/msg/ServiceEventInfo', 'builtin_interfaces/Time']
+    assert parts[''].rstrip('\n') == (
+        'service_msgs/msg/ServiceEventInfo info\n'
+        'randvib_interfaces/srv/EvaluateComponent_Request[<=1] request\n'
+        'randvib_interfaces/srv/EvaluateComponent_Response[<=1] response')
     assert parts['service_msgs/msg/ServiceEventInfo'].rstrip('\n') == definition_path(
         'service_msgs/msg/ServiceEventInfo').read_text().rstrip('\n')
-    assert parts['builtin_interfaces/msg/Time'].rstrip('\n') == time_text.rstrip('\n')
+    assert parts['builtin_interfaces/Time'].rstrip('\n') == time_text.rstrip('\n')
     assert parts['randvib_interfaces/srv/EvaluateComponent_Request'].rstrip('\n') == \
         request.rstrip('\n')
     assert parts['randvib_interfaces/srv/EvaluateComponent_Response'].rstrip('\n') == \
         response.rstrip('\n')
     assert events.type_hash.startswith('RIHS01_') and info.type_hash.startswith('RIHS01_')
+
+
+def test_every_nested_type_is_headed_as_its_field_writes_it(topics):
+    """What Foxglove's parser needs: each field's type names a section exactly."""
+    for topic in topics:
+        parts = sections(topic.definition)
+        written = {written_field_type(line) for text in parts.values()
+                   for line in text.splitlines()} - {None}
+        assert written == set(parts) - {''}, topic.name
 
 
 def test_round_trip_values_with_the_mcap_reader(tmp_path, topics, messages):
@@ -182,13 +203,21 @@ def test_round_trip_values_with_the_mcap_reader(tmp_path, topics, messages):
     assert_same(stock[1][3], messages[-1][1])
 
 
-def test_stock_decoder_refuses_the_event_type_name(tmp_path, topics, messages):
-    """Why `decoder_factory()` exists: mcap-ros2-support 0.6.0 rejects '..._Event' names."""
+def test_stock_decoder_refuses_the_event_schema(tmp_path, topics, messages):
+    """
+    Why `decoder_factory()` exists: mcap-ros2-support 0.6.0 rejects the field types that
+    rosbag2 writes in a service event ('service_msgs/msg/ServiceEventInfo') and, in the old
+    logs that wrote them 'pkg/Name', the '..._Event' type name.
+    """
     path = tmp_path / 'log.mcap'
     write_log(path, topics, messages)
-    with open(path, 'rb') as handle, pytest.raises(Exception, match='invalid message name'):
+    with open(path, 'rb') as handle, pytest.raises(
+            Exception, match='^service_msgs/msg/ServiceEventInfo$'):
         list(make_reader(handle, decoder_factories=[DecoderFactory()])
              .iter_decoded_messages(topics=[EVENTS]))
+    with open(OLD_LOG, 'rb') as handle, pytest.raises(Exception, match='invalid message name'):
+        list(make_reader(handle, decoder_factories=[DecoderFactory()])
+             .iter_decoded_messages(topics=['/old' + EVENTS]))
 
 
 def test_every_truncation_yields_the_complete_chunks(tmp_path, topics, messages):

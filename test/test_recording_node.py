@@ -1,4 +1,4 @@
-"""The node's MCAP log over real ROS: round trip, tools, replay, crash, faults, recorder."""
+"""The node's MCAP log over real ROS: round trip, Foxglove, tools, replay, crash, faults."""
 
 import json
 import resource
@@ -9,6 +9,13 @@ import time
 
 from action_msgs.msg import GoalStatus
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from foxglove_support import (
+    assert_foxglove_value,
+    assert_node_log,
+    foxglove_log,
+    foxglove_matches,
+    service_calls,
+)
 from mcap.reader import make_reader
 import numpy as np
 import pytest
@@ -151,6 +158,13 @@ def test_log_decodes_to_what_the_node_sent(recorded, truss):
     assert metadata[0]['parameters']['log_path'] == str(log)
     assert LogReader(log).complete                           # closed cleanly on SIGINT
     assert f'recording to {log}' in recorded['output']
+
+
+def test_log_decodes_in_foxglove(recorded):
+    calls = [(EvaluateComponent.Request(**fields), response)
+             for fields, response in recorded['calls']]
+    assert_node_log(foxglove_log(recorded['log']), 'rec', recorded['info'], calls,
+                    recorded['sweep'])
 
 
 def test_bag_info_lists_topics_types_counts(recorded, capsys):
@@ -416,3 +430,11 @@ def test_external_recorder_records_the_node_topics(tmp_path, context):
         EvaluateComponent.Request(**CALLS[1])) for c in calls)
     assert_same(calls[-1][1], response)
     assert randvib(['bag', 'verify', str(out)]) == 0
+    # the same log in Foxglove: every message of every file decodes, to the same values
+    topics = foxglove_log(out)
+    (sweep,) = topics['/ext/randvib/sweep_results']
+    assert_foxglove_value(sweep['value'], result)
+    calls = service_calls(topics[event_topic('ext')])
+    assert calls and all(foxglove_matches(request, EvaluateComponent.Request(**CALLS[1]))
+                         for request, _ in calls)
+    assert_foxglove_value(calls[-1][1], response)

@@ -111,8 +111,13 @@ def _nested(line: str, package: str, depth: int) -> list[str]:
     return out
 
 
-def _field_type(line: str) -> str | None:
-    """The message type of a field line, without array or bound suffix; None otherwise."""
+def written_field_type(line: str) -> str | None:
+    """
+    The message type of a field line as the line writes it ('pkg/Name', 'pkg/msg/Name').
+
+    Without its array or bound suffix; a bare `Header` is `std_msgs/Header`; None for a
+    primitive field, a constant, a comment or the `---` line.
+    """
     body = line.split('#', 1)[0].strip()
     if not body or body == '---':
         return None
@@ -123,9 +128,13 @@ def _field_type(line: str) -> str | None:
     base = re.sub(r'<=\d+$', '', base)
     if base in PRIMITIVE_TYPES:
         return None
-    if base == 'Header':
-        return 'std_msgs/Header'
-    return base.replace('/msg/', '/')
+    return 'std_msgs/Header' if base == 'Header' else base
+
+
+def _field_type(line: str) -> str | None:
+    """The message type of a field line as 'pkg/Name' (or 'Name'); None otherwise."""
+    written = written_field_type(line)
+    return None if written is None else written.replace('/msg/', '/')
 
 
 def run_show(args) -> int:

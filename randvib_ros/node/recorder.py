@@ -42,6 +42,10 @@ QUEUE_DEPTH = 4096
 DRAIN_PERIOD_S = 0.05
 """Longest time a message waits for the background thread when nothing drains it [s]."""
 
+SERVICE_MESSAGE_SUFFIXES = ('_Request', '_Response', '_Event')
+"""The messages rosidl generates for a service 'pkg/srv/Name': 'Name' plus one of these."""
+
+
 def _split_type(type_name: str) -> tuple[str, str, str]:
     parts = type_name.strip('/').split('/')
     if len(parts) == 2:
@@ -51,18 +55,51 @@ def _split_type(type_name: str) -> tuple[str, str, str]:
     return parts[0], parts[1], parts[2]
 
 
+def _split_service_message(name: str) -> tuple[str, str]:
+    """('Name', '_Request') from 'Name_Request' (likewise '_Response', '_Event')."""
+    for suffix in SERVICE_MESSAGE_SUFFIXES:
+        if name.endswith(suffix):
+            return name[:-len(suffix)], suffix
+    raise ValueError(f'a service message type ends in _Request, _Response or _Event, '
+                     f'got {name!r}')
+
+
+def _definition_text(type_name: str) -> str:
+    """
+    The definition of one type, without its nested types.
+
+    A message: its installed .msg text. 'pkg/srv/Name_Request' and '_Response': that half of
+    the .srv file. 'pkg/srv/Name_Event': the service event's three fields, as rosidl
+    generates them and rosbag2 writes them.
+    """
+    package, kind, name = _split_type(type_name)
+    if kind == 'msg':
+        return interfaces.definition_path(type_name).read_text()
+    if kind != 'srv':
+        raise ValueError(f'type must be a message or service type, got {type_name!r}')
+    service, suffix = _split_service_message(name)
+    if suffix == '_Event':
+        return (f'service_msgs/msg/ServiceEventInfo info\n'
+                f'{package}/srv/{service}_Request[<=1] request\n'
+                f'{package}/srv/{service}_Response[<=1] response\n')
+    request, response = split_service_definition(
+        interfaces.definition_path(f'{package}/srv/{service}').read_text())
+    return request if suffix == '_Request' else response
+
+
 def _dependencies(text: str, package: str) -> list[str]:
-    """Message types 'pkg/msg/Name' that the fields of a definition use, in order."""
-    out = []
+    """
+    The types that the fields of a definition use, named as the fields write them.
+
+    A name without a package gets the definition's own ('pkg/Name'). Sorted, each once: the
+    order of rosbag2's `LocalMessageDefinitionSource`.
+    """
+    out = set()
     for line in text.splitlines():
-        field_type = interfaces._field_type(line)
-        if field_type is None:
-            continue
-        nested_package, _, name = field_type.rpartition('/')
-        full = f'{nested_package or package}/msg/{name}'
-        if full not in out:
-            out.append(full)
-    return out
+        field_type = interfaces.written_field_type(line)
+        if field_type is not None:
+            out.add(field_type if '/' in field_type else f'{package}/{field_type}')
+    return sorted(out)
 
 
 def _section(type_name: str, text: str) -> str:
@@ -76,9 +113,8 @@ def _with_nested(text: str, package: str, seen: set[str]) -> str:
         if dependency in seen:
             continue
         seen.add(dependency)
-        nested = interfaces.definition_path(dependency).read_text()
-        out += '\n' + _section(dependency, _with_nested(nested, dependency.split('/')[0],
-                                                        seen))
+        out += '\n' + _section(dependency, _with_nested(
+            _definition_text(dependency), dependency.split('/')[0], seen))
     return out
 
 
@@ -86,52 +122,21 @@ def message_definition(type_name: str) -> str:
     """
     The full `ros2msg` definition of a message type, as rosbag2 stores it in MCAP.
 
-    'pkg/msg/Name': the installed .msg text, then every nested type's text after a line of
-    80 '=' and 'MSG: pkg/msg/Type'. 'pkg/srv/Name_Request' and '_Response': that half of
-    the .srv file. 'pkg/srv/Name_Event': the service event message (ServiceEventInfo plus
-    at most one request and one response), with all of those definitions nested.
+    The type's own definition (see `_definition_text`: a .msg file, half of a .srv file, or
+    a service event's fields), then every nested type's after a line of 80 '=' and
+    'MSG: <type>', the type named exactly as the field that uses it writes it
+    ('builtin_interfaces/Time', 'service_msgs/msg/ServiceEventInfo'): readers such as
+    Foxglove's match those names as written.
     """
-    package, kind, name = _split_type(type_name)
-    if kind == 'msg':
-        text = interfaces.definition_path(type_name).read_text()
-        return _with_nested(text, package, {type_name})
-    if kind != 'srv':
-        raise ValueError(f'type must be a message or service type, got {type_name!r}')
-    for suffix in ('_Request', '_Response', '_Event'):
-        if name.endswith(suffix):
-            service = name[:-len(suffix)]
-            break
-    else:
-        raise ValueError(f'a service message type ends in _Request, _Response or _Event, '
-                         f'got {type_name!r}')
-    request, response = split_service_definition(
-        interfaces.definition_path(f'{package}/srv/{service}').read_text())
-    if suffix == '_Request':
-        return _with_nested(request, package, {type_name})
-    if suffix == '_Response':
-        return _with_nested(response, package, {type_name})
-    root = (f'service_msgs/ServiceEventInfo info\n'
-            f'{package}/{service}_Request[<=1] request\n'
-            f'{package}/{service}_Response[<=1] response\n')
-    seen = {type_name, 'service_msgs/msg/ServiceEventInfo'}
-    info = interfaces.definition_path('service_msgs/msg/ServiceEventInfo').read_text()
-    text = root + '\n' + _section('service_msgs/msg/ServiceEventInfo',
-                                  _with_nested(info, 'service_msgs', seen))
-    for half, body in (('_Request', request), ('_Response', response)):
-        seen.add(f'{package}/srv/{service}{half}')
-        text += '\n' + _section(f'{package}/srv/{service}{half}',
-                                _with_nested(body, package, seen))
-    return text
+    return _with_nested(_definition_text(type_name), _split_type(type_name)[0], {type_name})
 
 
 def type_hash(type_name: str) -> str:
     """The RIHS01 hash rosidl generated for a type ('' if its .json file lacks it)."""
     package, kind, name = _split_type(type_name)
     base = name
-    if kind == 'srv':
-        for suffix in ('_Request', '_Response', '_Event'):
-            if name.endswith(suffix):
-                base = name[:-len(suffix)]
+    if kind == 'srv' and name.endswith(SERVICE_MESSAGE_SUFFIXES):
+        base = _split_service_message(name)[0]
     path = interfaces.definition_path(f'{package}/{kind}/{base}').with_suffix('.json')
     if not path.is_file():
         return ''

@@ -9,8 +9,10 @@ such a file (it looks for the footer first); the MCAP CLI, Foxglove and rosbag2 
 to a scan as this module does.
 
 Decoding uses `mcap-ros2-support`'s CDR decoder. Its bundled .msg parser (a copy of an old
-rosidl_adapter) refuses type names ending in `_Event`, so `decoder_factory()` hands it the
-service event schema under an alias name; the schema text itself is standard.
+rosidl_adapter) refuses type names ending in `_Event` and field types written
+'pkg/msg/Name' or 'pkg/srv/Name_Request' (as rosbag2 writes a service event's fields), so
+`decoder_factory()` hands it the service event schema under an alias name and every schema
+with its types written 'pkg/Name'; the schema text in the file itself is rosbag2's.
 """
 
 from __future__ import annotations
@@ -43,19 +45,27 @@ class LogError(Exception):
     """A log that cannot be read: no such file, not MCAP, or a corrupt complete record."""
 
 
+_QUALIFIED_TYPE = re.compile(rb'^((?:MSG:[ \t]+)?[A-Za-z]\w*)/(?:msg|srv)/(?=\w)', re.MULTILINE)
+"""'pkg/msg/' or 'pkg/srv/' opening a field line or a 'MSG: ' line of a ros2msg schema."""
+
+
 class RosbagDecoderFactory(DecoderFactory):
     """
     `mcap_ros2.decoder.DecoderFactory` that also decodes service event types.
 
-    A schema named 'pkg/srv/Name_Event' is parsed under the name 'pkg/srv/NameEvent'
-    (mcap-ros2-support 0.6.0 rejects the '_Event' suffix); everything else is unchanged.
+    A schema named 'pkg/srv/Name_Event' is parsed under the name 'pkg/srv/NameEvent', and
+    types written 'pkg/msg/Name' or 'pkg/srv/Name' in a schema's text as 'pkg/Name'
+    (mcap-ros2-support 0.6.0 rejects both); the decoded values are the same.
     """
 
     def decoder_for(self, message_encoding, schema):
         """The decoder of a channel's messages, or None if not CDR with a ros2msg schema."""
-        if schema is not None and schema.name.endswith('_Event'):
-            schema = Schema(id=schema.id, name=schema.name[:-len('_Event')] + 'Event',
-                            encoding=schema.encoding, data=schema.data)
+        if schema is not None:
+            name = schema.name
+            if name.endswith('_Event'):
+                name = name[:-len('_Event')] + 'Event'
+            schema = Schema(id=schema.id, name=name, encoding=schema.encoding,
+                            data=_QUALIFIED_TYPE.sub(rb'\1/', schema.data))
         return super().decoder_for(message_encoding, schema)
 
 
