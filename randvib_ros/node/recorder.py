@@ -55,13 +55,14 @@ def _split_type(type_name: str) -> tuple[str, str, str]:
     return parts[0], parts[1], parts[2]
 
 
-def _split_service_message(name: str) -> tuple[str, str]:
-    """('Name', '_Request') from 'Name_Request' (likewise '_Response', '_Event')."""
+def _split_service_message(type_name: str) -> tuple[str, str]:
+    """('Name', '_Request') of 'pkg/srv/Name_Request' (likewise '_Response', '_Event')."""
+    name = type_name.rpartition('/')[2]
     for suffix in SERVICE_MESSAGE_SUFFIXES:
         if name.endswith(suffix):
             return name[:-len(suffix)], suffix
     raise ValueError(f'a service message type ends in _Request, _Response or _Event, '
-                     f'got {name!r}')
+                     f'got {type_name!r}')
 
 
 def _definition_text(type_name: str) -> str:
@@ -72,12 +73,12 @@ def _definition_text(type_name: str) -> str:
     the .srv file. 'pkg/srv/Name_Event': the service event's three fields, as rosidl
     generates them and rosbag2 writes them.
     """
-    package, kind, name = _split_type(type_name)
+    package, kind, _ = _split_type(type_name)
     if kind == 'msg':
         return interfaces.definition_path(type_name).read_text()
     if kind != 'srv':
         raise ValueError(f'type must be a message or service type, got {type_name!r}')
-    service, suffix = _split_service_message(name)
+    service, suffix = _split_service_message(type_name)
     if suffix == '_Event':
         return (f'service_msgs/msg/ServiceEventInfo info\n'
                 f'{package}/srv/{service}_Request[<=1] request\n'
@@ -136,7 +137,7 @@ def type_hash(type_name: str) -> str:
     package, kind, name = _split_type(type_name)
     base = name
     if kind == 'srv' and name.endswith(SERVICE_MESSAGE_SUFFIXES):
-        base = _split_service_message(name)[0]
+        base = _split_service_message(type_name)[0]
     path = interfaces.definition_path(f'{package}/{kind}/{base}').with_suffix('.json')
     if not path.is_file():
         return ''
