@@ -8,9 +8,10 @@ from randvib_ros.core.psd import preset_psd
 from randvib_ros.io import models
 from randvib_ros.io.models import DEFAULT_MODEL, load_fe_model, load_model
 
-SHARED_OP2 = os.path.join(os.path.dirname(__file__), '..', '..', 'shared', 'models',
-                          'nx_rod_tipmass_sol103', 'pn_mwe_s-solution_1.op2')
-"""The real NX Nastran SOL 103 run of ../shared/models (see its README)."""
+OP2_FOLDER = os.path.join(os.path.dirname(__file__), 'data', 'nx_rod_tipmass_sol103')
+"""A real NX Nastran SOL 103 run and its input file (provenance and licence in its README)."""
+
+OP2_FIXTURE = os.path.join(OP2_FOLDER, 'pn_mwe_s-solution_1.op2')
 
 
 @pytest.fixture(scope='session')

@@ -3,7 +3,7 @@
 import json
 import os
 
-from conftest import SHARED_OP2
+from conftest import OP2_FIXTURE
 import numpy as np
 import pytest
 import scipy.io
@@ -171,7 +171,7 @@ NATIVE_CASES = [
 
 def _op2_case(kind, tmp_path):
     target = tmp_path / 'run.op2'
-    with open(SHARED_OP2, 'rb') as stream:
+    with open(OP2_FIXTURE, 'rb') as stream:
         data = stream.read()
     if kind == 'truncated':
         target.write_bytes(data[:len(data) // 3])
@@ -248,7 +248,7 @@ def test_broken_op2(tmp_path, capsys, kind, match):
 ])
 def test_bad_sources_and_options(tmp_path, capsys, source, error, match):
     (tmp_path / 'plain.txt').write_text('hello')
-    source = source.format(tmp=tmp_path, op2=SHARED_OP2)
+    source = source.format(tmp=tmp_path, op2=OP2_FIXTURE)
     with pytest.raises(error, match=match):
         load_model(source)
     _one_line_error(capsys, ['modes', '--model', source], match)

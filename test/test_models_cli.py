@@ -2,7 +2,7 @@
 
 import json
 
-from conftest import SHARED_OP2
+from conftest import OP2_FIXTURE
 import numpy as np
 import pytest
 
@@ -20,14 +20,14 @@ def _json(capsys, argv):
 
 def test_export_op2_then_info_and_evaluate_from_the_file(tmp_path, capsys):
     out = tmp_path / 'rod.npz'
-    written = _json(capsys, ['model', 'export', SHARED_OP2, '-o', str(out), '--json'])
+    written = _json(capsys, ['model', 'export', OP2_FIXTURE, '-o', str(out), '--json'])
     assert written['mode_count'] == 3 and written['dof_count'] == 15
     info = _json(capsys, ['model', 'info', str(out), '--json'])
     assert info['source_units']['system'] == 'MN-MM'
-    assert info['provenance']['exported_from'] == SHARED_OP2
+    assert info['provenance']['exported_from'] == OP2_FIXTURE
     assert info['modes'][2]['effective_mass_kg']['x'] == pytest.approx(5.0563027, rel=1e-7)
     assert info['completeness']['fraction'][0] == pytest.approx(5.0563027 / 5.0766517, rel=1e-6)
-    direct = _json(capsys, ['evaluate', '--model', SHARED_OP2, '--node', '3', '--direction',
+    direct = _json(capsys, ['evaluate', '--model', OP2_FIXTURE, '--node', '3', '--direction',
                             'x', '--fc', '900', '--mass', '0.5', '--psd', 'gevs-qual', '--json'])
     from_file = _json(capsys, ['evaluate', '--model', str(out), '--node', '3', '--direction',
                                'x', '--fc', '900', '--mass', '0.5', '--psd', 'gevs-qual',

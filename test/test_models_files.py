@@ -5,6 +5,7 @@ import json
 import os
 import time
 
+from conftest import OP2_FIXTURE
 import numpy as np
 import pytest
 
@@ -182,9 +183,7 @@ def test_cutoff_follows_the_psd_when_the_caller_passes_it(tmp_path):
     assert cutoff == 3000.0
     assert load_model(str(tmp_path / 'fe'), cutoff_hz=cutoff).mode_count == 24
     # the same keyword is ignored where no modes are computed
-    op2 = os.path.join(os.path.dirname(__file__), '..', '..', 'shared', 'models',
-                       'nx_rod_tipmass_sol103', 'pn_mwe_s-solution_1.op2')
-    assert load_model(op2, cutoff_hz=cutoff).mode_count == 3
+    assert load_model(OP2_FIXTURE, cutoff_hz=cutoff).mode_count == 3
     assert load_model(DEFAULT_MODEL, cutoff_hz=cutoff).mode_count == 24
 
 
@@ -204,7 +203,5 @@ def test_callers_that_know_their_psd_solve_up_to_its_cutoff(tmp_path):
                                                      psd_unit='g2'))
     assert model.mode_count == 24
     # where no modes are computed the caller's PSD changes nothing: the same model, not a reload
-    op2 = os.path.join(os.path.dirname(__file__), '..', '..', 'shared', 'models',
-                       'nx_rod_tipmass_sol103', 'pn_mwe_s-solution_1.op2')
-    for other in (op2, DEFAULT_MODEL):
+    for other in (OP2_FIXTURE, DEFAULT_MODEL):
         assert load_model(other, default_cutoff_hz=cutoff) is load_model(other)

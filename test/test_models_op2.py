@@ -1,9 +1,11 @@
-"""NASTRAN SOL 103 OP2: the shared NX run loads with the file's numbers, in SI, and gives g."""
+"""NASTRAN SOL 103 OP2: a real NX run loads with the file's numbers, in SI, and gives g."""
 
 import os
 import shutil
 import struct
 
+from conftest import OP2_FIXTURE as OP2
+from conftest import OP2_FOLDER
 import numpy as np
 import pytest
 import scipy.sparse as sp
@@ -16,9 +18,6 @@ from randvib_ros.core.truss import FeModel
 from randvib_ros.io import op2
 from randvib_ros.io.models import load_model
 
-SHARED = os.path.join(os.path.dirname(__file__), '..', '..', 'shared', 'models',
-                      'nx_rod_tipmass_sol103')
-OP2 = os.path.join(SHARED, 'pn_mwe_s-solution_1.op2')
 G = 9.80665
 
 # The model of pn_mwe_s-solution_1.dat, in SI: 5 CBARs of 20 mm, radius 10 mm, aluminium.
@@ -192,7 +191,7 @@ def test_units_from_a_bulk_file_beside_the_op2(tmp_path):
     with pytest.raises(ModelError, match=r'units of run.op2 must be known'):
         load_model(no_echo)
     assert load_model(no_echo + '?units=MN-MM').total_mass == pytest.approx(5.0766517)
-    shutil.copy(os.path.join(SHARED, 'pn_mwe_s-solution_1.dat'), tmp_path / 'run.dat')
+    shutil.copy(os.path.join(OP2_FOLDER, 'pn_mwe_s-solution_1.dat'), tmp_path / 'run.dat')
     model = load_model(no_echo + '?subcase=3')
     assert model.provenance['source_units']['from'] == 'run.dat'
     assert model.provenance['source_units']['system'] == 'MN-MM'

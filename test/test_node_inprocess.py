@@ -3,7 +3,7 @@
 import time
 
 from action_msgs.msg import GoalStatus
-from conftest import SHARED_OP2
+from conftest import OP2_FIXTURE
 import pytest
 from randvib_interfaces.action import Sweep
 from randvib_interfaces.msg import ModelInfo, SweepResult
@@ -145,7 +145,7 @@ def test_the_node_serves_real_structures(restore, graph, tmp_path, kind):
     # answers as the core does on the same model (solved up to 1.5x the PSD's band).
     node, client = graph
     if kind == 'nastran op2':
-        source, request = SHARED_OP2, dict(node_id=7, direction='y', mass_ratio=0.05,
+        source, request = OP2_FIXTURE, dict(node_id=7, direction='y', mass_ratio=0.05,
                                            hard_mounted_frequency=95.0)
     else:
         write_fe_model(load_fe_model(DEFAULT_MODEL), tmp_path / 'fe', 'mtx')
