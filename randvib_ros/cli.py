@@ -26,6 +26,7 @@ from randvib_ros.core.modal import parse_mode_spec
 from randvib_ros.core.sweep import sweep_component
 from randvib_ros.core.units import DIRECTIONS, STANDARD_GRAVITY
 from randvib_ros.io.models import DEFAULT_MODEL, cutoff_for_psd, load_model
+from randvib_ros.io.output_files import CSV_SUFFIXES, PLOT_SUFFIXES, OutputPath
 from randvib_ros.io.psd_files import DEFAULT_PSD, resolve_psd
 from randvib_ros.io.report import (
     curve_to_dict,
@@ -112,7 +113,8 @@ def _add_placement_options(parser, node_required: bool = True):
     parser.add_argument('--method', default='modal', choices=METHODS,
                         help="'modal' (default), 'paper' (Eq. 19 as printed) or 'receptance' "
                              '(rank-one, separate damping)')
-    parser.add_argument('--plot', metavar='FILE.png', help='draw the result to a PNG file')
+    parser.add_argument('--plot', metavar='FILE.png', action=OutputPath, suffixes=PLOT_SUFFIXES,
+                        help='draw the result to a .png, .pdf or .svg file')
 
 
 def _add_mass_options(parser, many: bool, default_mu: str | None = None):
@@ -165,7 +167,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_placement_options(envelope)
     _add_mass_options(envelope, many=True, default_mu=DEFAULT_ENVELOPE_MU)
     _add_fc_bounds(envelope)
-    envelope.add_argument('--csv', metavar='FILE.csv', help='write the curve as CSV')
+    envelope.add_argument('--csv', metavar='FILE.csv', action=OutputPath, suffixes=CSV_SUFFIXES,
+                          help='write the curve as CSV')
     envelope.set_defaults(func=run_envelope)
 
     rank = sub.add_parser('rank', help='every free node and direction by its envelope')

@@ -21,6 +21,7 @@ from randvib_ros.core.extraction import completeness_of
 from randvib_ros.core.units import DIRECTIONS
 from randvib_ros.io import modal_file
 from randvib_ros.io.models import load_model
+from randvib_ros.io.output_files import OutputPath
 from randvib_ros.io.report import modes_to_dict
 
 
@@ -33,7 +34,9 @@ def register(subparsers) -> None:
 
     export = sub.add_parser('export', help='write any model source as a native modal file')
     export.add_argument('source', help='builtin:NAME, modal .npz, FE-matrix folder, or .op2')
-    export.add_argument('-o', '--output', required=True, help='modal file to write (.npz)')
+    export.add_argument('-o', '--output', required=True, action=OutputPath,
+                        suffixes=(modal_file.SUFFIX,),
+                        help='modal file to write (.npz, in an existing folder)')
     _add_extraction_options(export)
     export.add_argument('--json', action='store_true', help='print one JSON object')
     export.set_defaults(func=run_export)
@@ -72,13 +75,11 @@ def run_export(args) -> int:
     completeness = model.provenance.get('completeness') or completeness_of(model).to_dict()
     digest = modal_file.write_modal_file(model, args.output, completeness=completeness,
                                          provenance={'exported_from': args.source})
-    output = args.output if args.output.endswith(modal_file.SUFFIX) else (
-        args.output + modal_file.SUFFIX)
     if args.json:
-        print(json.dumps({'output': output, 'content_sha256': digest,
+        print(json.dumps({'output': args.output, 'content_sha256': digest,
                           'mode_count': model.mode_count, 'dof_count': len(model.dof_node_ids)}))
         return 0
-    print(f'wrote {output}: {model.mode_count} modes, {len(model.dof_node_ids)} DOFs, '
+    print(f'wrote {args.output}: {model.mode_count} modes, {len(model.dof_node_ids)} DOFs, '
           f'total mass {model.total_mass:.4g} kg, sha256 {digest[:16]}')
     return 0
 

@@ -47,11 +47,11 @@ def test_info_prints_table_1_of_an_fe_folder(tmp_path, capsys):
 
 def test_export_options_and_modes_from_the_file(tmp_path, capsys):
     fe_files.write_fe_model(load_fe_model(DEFAULT_MODEL), tmp_path / 'fe', 'npz')
-    out = tmp_path / 'exported'
+    out = tmp_path / 'exported.npz'
     assert main(['model', 'export', str(tmp_path / 'fe'), '-o', str(out), '--cutoff', 'inf',
                  '--nodes', '8,11']) == 0
     assert 'wrote' in capsys.readouterr().out
-    data = _json(capsys, ['modes', '--model', str(out) + '.npz', '--json'])
+    data = _json(capsys, ['modes', '--model', str(out), '--json'])
     reference = _json(capsys, ['modes', '--json'])
     assert len(data['modes']) == 24
     np.testing.assert_allclose([m['frequency_hz'] for m in data['modes']],

@@ -48,8 +48,8 @@ def test_default_cutoff_is_1_5_times_the_paper_psd_band():
 
 
 def test_native_round_trip_is_exact(tmp_path, builtin):
-    digest = modal_file.write_modal_file(builtin, tmp_path / 'truss')
     path = tmp_path / 'truss.npz'
+    digest = modal_file.write_modal_file(builtin, path)
     back = load_model(str(path))
     for field in ('frequencies_hz', 'shapes', 'dof_node_ids', 'dof_axes', 'participation',
                   'rigid_body_mass'):

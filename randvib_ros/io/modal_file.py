@@ -52,7 +52,7 @@ import datetime
 import hashlib
 import json
 import os
-import tempfile
+import secrets
 import zipfile
 
 import numpy as np
@@ -60,6 +60,7 @@ import numpy as np
 from randvib_ros import __version__
 from randvib_ros.core.errors import ModelError
 from randvib_ros.core.modal import ModalModel
+from randvib_ros.io.output_files import check_output_path
 from randvib_ros.io.unit_systems import parse_unit_system
 
 FORMAT = 'randvib-modal'
@@ -124,16 +125,15 @@ def write_modal_file(model: ModalModel, path, *, completeness: dict | None = Non
     model : ModalModel
         SI units.
     path : str or os.PathLike
-        Target; '.npz' is appended when missing.
+        Target, ending in '.npz', in an existing folder (`check_output_path`). The file gets
+        the permissions the umask leaves of 0o666, as any file the user creates.
     completeness, source_units, provenance : dict, optional
         Header entries (default: the model's own provenance, when it has them).
     damping_note : str, optional
         Where the model's `damping_ratio` came from.
 
     """
-    path = os.fspath(path)
-    if not path.endswith(SUFFIX):
-        path += SUFFIX
+    path = check_output_path(os.fspath(path), 'modal file', (SUFFIX,))
     arrays = modal_arrays(model)
     _check_arrays(arrays, path)
     base = dict(getattr(model, 'provenance', None) or {})
@@ -161,9 +161,7 @@ def write_modal_file(model: ModalModel, path, *, completeness: dict | None = Non
         'content_sha256': content_hash(arrays),
     }
     header['provenance'].setdefault('source', model.source)
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(dir=folder, suffix='.tmp')
+    handle, temporary = _create_beside(path)
     try:
         with os.fdopen(handle, 'wb') as stream:
             np.savez(stream, header=np.array(json.dumps(header)), **arrays)
@@ -172,6 +170,17 @@ def write_modal_file(model: ModalModel, path, *, completeness: dict | None = Non
         os.unlink(temporary)
         raise
     return header['content_sha256']
+
+
+def _create_beside(path: str) -> tuple[int, str]:
+    """
+    A new file beside `path` (its descriptor and name), to replace `path` atomically.
+
+    Created exclusively (never through an existing name or link) with mode 0o666 less the
+    umask, where `tempfile.mkstemp` would make it 0o600 whatever the umask.
+    """
+    temporary = f'{path}.{os.getpid()}-{secrets.token_hex(4)}.tmp'
+    return os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666), temporary
 
 
 def read_modal_header(path) -> dict:

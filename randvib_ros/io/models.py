@@ -214,6 +214,7 @@ def _load_fe_modes(path: str, source: str, options: dict) -> ModalModel:
             return model
     model, provenance = extract_fe_model(path, source, options)
     try:
+        os.makedirs(os.path.dirname(cached), exist_ok=True)
         modal_file.write_modal_file(model, cached, provenance={'cache_of': source})
     except OSError as exc:
         warnings.warn(f'modal file cache not written to {cached}: {exc.strerror}', stacklevel=3)

@@ -8,6 +8,9 @@ never load rclpy).
 
 from __future__ import annotations
 
+from randvib_ros.io.output_files import CSV_SUFFIXES, OutputPath
+from randvib_ros.recording.layout import LOG_SUFFIX
+
 DEFAULT_TARGET = '/randvib'
 
 
@@ -25,8 +28,10 @@ def register(subparsers) -> None:
 
     record = sub.add_parser('record', help="record a node's topics to an MCAP log until "
                             'Ctrl-C (ros2 bag record -s mcap)')
-    record.add_argument('-o', '--output', default='',
-                        help="a '.mcap' file or a folder (default randvib_<date-time>/)")
+    record.add_argument('-o', '--output', default='', action=OutputPath,
+                        suffixes=(LOG_SUFFIX,), folder_ok=True,
+                        help="a '.mcap' file or a folder, in an existing folder (default "
+                             'randvib_<date-time>/)')
     record.add_argument('--target', default=DEFAULT_TARGET,
                         help=f'node whose topics to record (default {DEFAULT_TARGET})')
     record.add_argument('--topics', nargs='+', default=None,
@@ -67,7 +72,9 @@ def register(subparsers) -> None:
     export.add_argument('log', help='a .mcap file, a folder of them, or a split log name')
     export.add_argument('--format', choices=('csv', 'json'), default=None,
                         help='default: json for an --output ending in .json, else csv')
-    export.add_argument('-o', '--output', default='', help='file to write (default stdout)')
+    export.add_argument('-o', '--output', default='', action=OutputPath,
+                        suffixes=(*CSV_SUFFIXES, '.json'),
+                        help='.csv or .json file to write (default stdout)')
     export.set_defaults(func=_run('bag', 'run_export'))
 
 

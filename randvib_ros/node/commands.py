@@ -8,6 +8,7 @@ nor the interface types: each command imports what it needs when it runs.
 from __future__ import annotations
 
 from randvib_ros.core.units import DIRECTIONS
+from randvib_ros.io.output_files import PLOT_SUFFIXES, OutputPath
 
 DEFAULT_TARGET = '/randvib'
 """Fully qualified name of the node the client tools talk to."""
@@ -71,8 +72,9 @@ def register(subparsers) -> None:
                            'progress bar (ros2 action send_goal --feedback)')
     _add_target(sweep)
     _add_request(sweep, many=True)
-    sweep.add_argument('--plot', metavar='FILE.png',
-                       help='draw sigma against f_c per mu, Miles and the envelope to a PNG')
+    sweep.add_argument('--plot', metavar='FILE.png', action=OutputPath, suffixes=PLOT_SUFFIXES,
+                       help='draw sigma against f_c per mu, Miles and the envelope to a .png, '
+                            '.pdf or .svg file')
     sweep.set_defaults(func=_run('tools', 'run_sweep'))
 
     echo = sub.add_parser('echo', help='print messages of ~/sweep_results or ~/model_info '
