@@ -27,6 +27,7 @@ from randvib_ros.node.convert import (
 from randvib_ros.node.settings import (
     PARAMETER_DEFAULTS,
     PARAMETERS,
+    converted_value,
     settings_from_parameters,
 )
 
@@ -66,6 +67,32 @@ def test_defaults_are_the_design_defaults(defaults):
 def test_bad_parameters_are_refused_with_a_reason(name, value, match):
     with pytest.raises(RandvibError, match=match):
         settings_from_parameters({name: value})
+
+
+@pytest.mark.parametrize('name, value, converted', [
+    ('log_max_duration', 600, 600.0),            # an integer for a double: the same number
+    ('log_max_duration', 600.5, 600.5),
+    ('modes', 3, '3'),                            # for text: its digits
+    ('modes', '1-5', '1-5'),
+    ('max_sweep_points', 1000, 1000),
+    ('max_sweep_points', 1e6, None),              # a double for an integer: refused
+    ('damping_ratio', 'high', None),
+    ('damping_ratio', True, None),                # booleans are no numbers here
+    ('modes', 1.5, None),                         # a double's text is not what was typed
+    ('modes', [1, 2], None),
+])
+def test_start_up_values_convert_only_without_loss(name, value, converted):
+    spec = {p.name: p for p in PARAMETERS}[name]
+    result = converted_value(spec, value)
+    assert result == converted and type(result) is type(converted)
+
+
+def test_each_parameter_states_its_rule_with_its_type():
+    rules = {p.name: p.rule for p in PARAMETERS}
+    assert rules['damping_ratio'] == 'a number in (0, 1), ends excluded'
+    assert rules['max_sweep_points'] == 'an integer from 1 to 10000000'
+    assert rules['method'] == 'text: one of modal, paper, receptance'
+    assert all(p.constraints in p.rule for p in PARAMETERS)
 
 
 def test_good_parameters_resolve(defaults):

@@ -8,12 +8,16 @@ import pytest
 from randvib_interfaces.action import Sweep
 from randvib_interfaces.msg import ModelInfo, SweepResult
 from randvib_interfaces.srv import EvaluateComponent
+from rcl_interfaces.msg import ParameterType
+import rclpy
 from rclpy.action import CancelResponse, GoalResponse
+from rclpy.context import Context
 from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
 from ros_support import Client, ros_context, spinning
 
 from randvib_ros.core.analysis import evaluate_component
-from randvib_ros.core.errors import RandvibError
+from randvib_ros.core.errors import InputError, RandvibError
 from randvib_ros.core.sweep import sweep_component
 from randvib_ros.io.fe_files import write_fe_model
 from randvib_ros.io.modal_file import write_modal_file
@@ -115,6 +119,59 @@ def test_bad_parameter_is_refused_with_a_reason(graph, name, value, reason):
     assert reason in result.reason
     assert node.settings is before
     assert node.get_parameter(name).value == before.values()[name]
+
+
+def test_an_integer_set_for_a_double_or_text_parameter_takes_its_type(restore, graph):
+    node, _ = graph
+    results = node.set_parameters([Parameter('log_max_duration', value=600),
+                                   Parameter('modes', value=3)])
+    assert all(r.successful for r in results), results
+    duration = node.get_parameter('log_max_duration')
+    assert (duration.type_, duration.value) == (Parameter.Type.DOUBLE, 600.0)
+    assert node.get_parameter('modes').value == '3'
+    assert (node.settings.log_max_duration, node.settings.modes) == (600.0, '3')
+    refused = node.set_parameters([Parameter('damping_ratio', value=2)])[0]   # 2.0 [-]
+    assert not refused.successful and 'out of range' in refused.reason
+    refused = node.set_parameters([Parameter('max_sweep_points', value=True)])[0]
+    assert not refused.successful and 'Wrong parameter type' in refused.reason
+
+
+def test_integers_given_at_start_up_for_double_or_text_parameters_are_accepted():
+    context = Context()
+    rclpy.init(args=['randvib_node', '--ros-args', '-p', 'log_max_duration:=600', '-p',
+                     'modes:=3', '-p', 'damping_ratio:=0.02'],
+               context=context, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        node = RandvibNode(context=context, namespace='/integers')
+        try:
+            duration = node.get_parameter('log_max_duration')
+            assert (duration.type_, duration.value) == (Parameter.Type.DOUBLE, 600.0)
+            descriptor = node.describe_parameter('log_max_duration')
+            assert descriptor.type == ParameterType.PARAMETER_DOUBLE
+            assert not descriptor.dynamic_typing and descriptor.floating_point_range
+            assert node.get_parameter('modes').value == '3'
+            assert node.settings.modes == '3' and node.settings.damping_ratio == 0.02
+        finally:
+            node.destroy_node()
+    finally:
+        context.try_shutdown()
+
+
+@pytest.mark.parametrize('name, value, message', [
+    ('damping_ratio', -0.5, r'damping_ratio must be a number in \(0, 1\), ends excluded, '
+                            r'got -0\.5'),                        # the descriptor's range
+    ('max_sweep_points', 'many', r"max_sweep_points must be an integer from 1 to 10000000, "
+                                 r"got 'many'"),                  # the descriptor's type
+    ('method', 'nastran', r"method must be one of modal, paper, receptance, got 'nastran'"),
+])
+def test_a_refused_start_up_value_raises_one_line_and_releases_the_node(name, value, message):
+    with ros_context() as context:
+        with pytest.raises(InputError, match=f'^{message}$'):
+            RandvibNode(context=context, namespace='/refused',
+                        parameter_overrides=[Parameter(name, value=value)])
+        # The half-built node is released: the context's shutdown, which destroys the nodes it
+        # still tracks, raised AttributeError on it before.
+        context.try_shutdown()
 
 
 def test_on_set_parameters_validates_the_combination(graph):

@@ -36,16 +36,16 @@ def test_params_keep_their_order_and_types(tmp_path):
     spec, = parse_launch({'launch': [node(namespace='/a/b/', name='n1', param=params,
                                           ros_args='--log-level warn')]})
     assert spec.full_name == '/a/b/n1' and spec.label == 'a/b/n1'
-    assert spec.params == [{'damping_ratio': 1.0}, str(params_file),
+    assert spec.params == [{'damping_ratio': 1}, str(params_file),
                            {'modes': 'auto', 'method': 'paper'}]
-    assert isinstance(spec.params[0]['damping_ratio'], float)      # the parameter is a double
+    assert type(spec.params[0]['damping_ratio']) is int      # as written: the node converts it
     command = node_command(spec, str(tmp_path))
     assert command[:4] == [sys.executable, '-m', 'randvib_ros.node.server', '--ros-args']
     assert command[4:8] == ['-r', '__node:=n1', '-r', '__ns:=/a/b']
     files = [command[i + 1] for i, arg in enumerate(command) if arg == '--params-file']
     assert files[1] == str(params_file)
     assert yaml.safe_load(open(files[0])) == {'/a/b/n1': {'ros__parameters':
-                                                          {'damping_ratio': 1.0}}}
+                                                          {'damping_ratio': 1}}}
     assert yaml.safe_load(open(files[2])) == {'/a/b/n1': {'ros__parameters':
                                                           {'modes': 'auto', 'method': 'paper'}}}
     assert command[-2:] == ['--log-level', 'warn']

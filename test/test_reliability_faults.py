@@ -1,4 +1,5 @@
-"""Faults at start-up: a missing, unreadable or corrupt model or PSD file stops the node.
+"""Faults at start-up: a missing, unreadable or corrupt model or PSD file, or a parameter value
+refused (by rclpy against its descriptor, or by the node's settings), stops the node.
 
 Each case starts a real node process (all at once, so the suite waits for the slowest only)
 and expects exit status 2 with one line on stderr, ``randvib_node: error: <field> ...``, and
@@ -26,6 +27,9 @@ from randvib_ros.io.models import DEFAULT_MODEL, load_model
 from randvib_ros.recording.reader import LogReader
 
 EXIT_BAD_PARAMETERS = 2
+START_TIMEOUT_S = 180.0
+"""Longest wait for a node that should exit at start-up [s]: a dozen start at once, and on
+this shared 2-core machine under load each can take a minute (a ceiling, not a timing)."""
 
 
 def make_cases(root: Path) -> dict:
@@ -60,12 +64,11 @@ def make_cases(root: Path) -> dict:
     }
 
 
-def test_bad_model_or_psd_file_at_start_up_exits_2_with_one_line(tmp_path):
-    cases = make_cases(tmp_path)
+def _run_at_once(arguments: dict[str, list[str]]) -> dict[str, tuple[int, str, str]]:
+    """Start a node process per entry (its --ros-args) all at once; name -> (status, out, err)."""
     running = {}
-    for name, (parameter, value, _) in cases.items():
-        command = node_command('-r', f'__ns:=/fault_{len(running)}', '-p',
-                               f'{parameter}:={value}')
+    for name, ros_args in arguments.items():
+        command = node_command('-r', f'__ns:=/fault_{len(running)}', *ros_args)
         # These nodes never talk, so they discover nobody and use no shared memory: in a
         # busy domain, one of eleven starting and stopping at once now and then died with
         # SIGSEGV inside Fast DDS (2 runs in about 14), before or after exiting with 2.
@@ -78,20 +81,66 @@ def test_bad_model_or_psd_file_at_start_up_exits_2_with_one_line(tmp_path):
     outcomes = {}
     try:
         for name, popen in running.items():
-            out, err = popen.communicate(timeout=60)
+            out, err = popen.communicate(timeout=START_TIMEOUT_S)
             outcomes[name] = (popen.returncode, out, err)
     finally:
         for popen in running.values():
             if popen.poll() is None:
                 popen.kill()
                 popen.wait()
+    return outcomes
+
+
+def _assert_one_line_exit_2(outcomes: dict, expected: dict[str, str], whole: bool = False):
+    """Each exited 2 with one line on stderr, 'randvib_node: error: ' and its text (or start)."""
+    assert outcomes.keys() == expected.keys()
     for name, (status, out, err) in outcomes.items():
-        parameter, value, reason = cases[name]
         lines = err.strip().splitlines()
         assert status == EXIT_BAD_PARAMETERS, f'{name}: exit {status}\n{err[:4000]}'
         assert 'Traceback' not in err + out, (name, err[-2000:])
         assert len(lines) == 1, (name, lines)
-        assert lines[0].startswith(f'randvib_node: error: {reason}'), (name, lines[0])
+        line = f'randvib_node: error: {expected[name]}'
+        assert lines[0] == line if whole else lines[0].startswith(line), (name, lines[0])
+
+
+def test_bad_model_or_psd_file_at_start_up_exits_2_with_one_line(tmp_path):
+    cases = make_cases(tmp_path)
+    outcomes = _run_at_once({name: ['-p', f'{parameter}:={value}']
+                             for name, (parameter, value, _) in cases.items()})
+    _assert_one_line_exit_2(outcomes, {name: reason for name, (_, _, reason) in cases.items()})
+
+
+def test_parameters_refused_at_start_up_exit_2_with_one_line(tmp_path):
+    """Values rclpy refuses against a descriptor (range, type) and values the settings refuse."""
+    params_file = tmp_path / 'params.yaml'
+    params_file.write_text('/**:\n  ros__parameters:\n    damping_ratio: 2\n')
+    cases = {
+        'damping below range': (['-p', 'damping_ratio:=-0.5'],
+                                'damping_ratio must be a number in (0, 1), ends excluded, '
+                                'got -0.5'),
+        'integer duration below range': (['-p', 'log_max_duration:=-600'],
+                                         'log_max_duration must be a number from 0 to 1e9, '
+                                         'got -600'),
+        'sweep points zero': (['-p', 'max_sweep_points:=0'],
+                              'max_sweep_points must be an integer from 1 to 10000000, got 0'),
+        'mode zero': (['-p', 'modes:=0'],
+                      "modes must be 1-based mode numbers from 1 to 24 (builtin:paper_truss), "
+                      "got '0'"),
+        'text for a double': (['-p', 'damping_ratio:=abc'],
+                              "damping_ratio must be a number in (0, 1), ends excluded, "
+                              "got 'abc'"),
+        'double for an integer': (['-p', 'max_sweep_points:=1e6'],
+                                  'max_sweep_points must be an integer from 1 to 10000000, '
+                                  'got 1000000.0'),
+        'boolean for text': (['-p', 'method:=true'],
+                             'method must be text: one of modal, paper, receptance, got True'),
+        'params file, integer out of range': (['--params-file', str(params_file)],
+                                              'damping_ratio must be a number in (0, 1), ends '
+                                              'excluded, got 2'),
+    }
+    outcomes = _run_at_once({name: ros_args for name, (ros_args, _) in cases.items()})
+    _assert_one_line_exit_2(outcomes, {name: text for name, (_, text) in cases.items()},
+                            whole=True)
 
 
 def test_sigterm_under_load_while_recording_loses_no_answered_request(tmp_path):

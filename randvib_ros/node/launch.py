@@ -39,7 +39,6 @@ import yaml
 
 from randvib_ros.core.errors import InputError
 from randvib_ros.node.interfaces import ensure_ament_prefix
-from randvib_ros.node.settings import PARAMETER_DEFAULTS
 
 PACKAGE = 'randvib_ros'
 EXECUTABLES = {'randvib_node': 'randvib_ros.node.server'}
@@ -137,9 +136,8 @@ def _parse_node(node, number: int) -> NodeSpec:
         if isinstance(item, dict) and set(item) == {'from'}:
             params.append(substitute(str(item['from'])))
         elif isinstance(item, dict) and set(item) == {'name', 'value'}:
+            # As written: the node itself takes an integer for a double (`converted_value`).
             name, value = str(item['name']), item['value']
-            if isinstance(PARAMETER_DEFAULTS.get(name), float) and isinstance(value, int):
-                value = float(value)
             if params and isinstance(params[-1], dict):
                 params[-1][name] = value
             else:

@@ -51,15 +51,17 @@ from rcl_interfaces.msg import (
 import rclpy
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.service_introspection import ServiceIntrospectionState
 
 from randvib_ros import __version__
 from randvib_ros.core.analysis import RandvibWarning, evaluate_component, warm_up
-from randvib_ros.core.errors import RandvibError
+from randvib_ros.core.errors import InputError, RandvibError, show
 from randvib_ros.core.sweep import SweepCancelled, sweep_component
 from randvib_ros.node.convert import (
     goal_to_kwargs,
@@ -77,7 +79,13 @@ from randvib_ros.node.recorder import (
     ros_type_name,
     service_event_topic,
 )
-from randvib_ros.node.settings import PARAMETERS, NodeSettings, settings_from_parameters
+from randvib_ros.node.settings import (
+    PARAMETERS,
+    NodeSettings,
+    ParameterSpec,
+    converted_value,
+    settings_from_parameters,
+)
 from randvib_ros.recording.layout import metadata_record
 
 NODE_NAME = 'randvib'
@@ -138,27 +146,39 @@ class RandvibNode(Node):
     """
     Random-vibration loads of components on one secondary structure, over ROS 2.
 
-    Raises `RandvibError` at construction when the parameters it starts with are invalid.
+    Raises `RandvibError` at construction when the parameters it starts with are invalid
+    (`InputError` when rclpy refuses one against its descriptor), having released what it
+    created.
     """
 
     def __init__(self, node_name: str = NODE_NAME, **kwargs):
-        super().__init__(node_name, **kwargs)
-        for spec in PARAMETERS:
-            self.declare_parameter(spec.name, spec.default, _descriptor(spec))
-        try:
-            self._settings = settings_from_parameters(self._parameter_values())
-        except RandvibError:
-            super().destroy_node()
-            raise
+        # Before Node.__init__: rclpy destroys the nodes of a context at its shutdown, so
+        # `destroy_node` may run on a node whose construction failed.
+        self._stopping = threading.Event()
         self._recorder = None
+        self._sweep_server = None
+        super().__init__(node_name, **kwargs)
+        try:
+            self._set_up()
+        except BaseException:
+            self.destroy_node()
+            raise
+        self.get_logger().info(
+            f'model {self._settings.model.source} ({self._settings.model.mode_count} modes, '
+            f'{self._settings.model.total_mass:.2f} kg), psd {self._settings.psd_spec}')
+
+    def _set_up(self) -> None:
+        for spec in PARAMETERS:
+            self._declare(spec)
+        self._settings = settings_from_parameters(self._parameter_values())
         warm_up()                               # the first request is answered at full speed
+        self.add_pre_set_parameters_callback(self.before_set_parameters)
         self.add_on_set_parameters_callback(self.on_set_parameters)
         self.add_post_set_parameters_callback(self.on_parameters_set)
 
         self._sweep_lock = threading.Lock()
         self._active_goal = None
         self._waiting_goals: collections.deque = collections.deque()
-        self._stopping = threading.Event()
 
         self._model_info_pub = self.create_publisher(ModelInfo, '~/model_info', latched_qos())
         self._sweep_pub = self.create_publisher(SweepResult, '~/sweep_results', latched_qos())
@@ -181,9 +201,6 @@ class RandvibNode(Node):
             goal_callback=self.on_goal, handle_accepted_callback=self.on_goal_accepted,
             cancel_callback=self.on_cancel, callback_group=MutuallyExclusiveCallbackGroup())
         self.publish_model_info()
-        self.get_logger().info(
-            f'model {self._settings.model.source} ({self._settings.model.mode_count} modes, '
-            f'{self._settings.model.total_mass:.2f} kg), psd {self._settings.psd_spec}')
 
     @property
     def settings(self) -> NodeSettings:
@@ -194,6 +211,44 @@ class RandvibNode(Node):
         return {spec.name: self.get_parameter(spec.name).value for spec in PARAMETERS}
 
     # --- parameters -------------------------------------------------------------------------
+
+    def _declare(self, spec: ParameterSpec) -> None:
+        """
+        Declare one parameter with its descriptor, from the value given at start-up if any.
+
+        rclpy checks a value given with ``-p`` or ``--params-file`` against the descriptor and
+        raises for another type or a number out of range. Then the value is read as given,
+        without a type, and declared again converted (`converted_value`: an integer for a
+        double or a string parameter, ``log_max_duration:=600``), or refused in one line.
+        """
+        descriptor = _descriptor(spec)
+        try:
+            self.declare_parameter(spec.name, spec.default, descriptor)
+            return
+        except (InvalidParameterTypeException, InvalidParameterValueException):
+            pass
+        given = self.declare_parameter(spec.name, spec.default,
+                                       ParameterDescriptor(dynamic_typing=True)).value
+        self.undeclare_parameter(spec.name)
+        value = converted_value(spec, given)
+        if value is not None:
+            try:
+                self.declare_parameter(spec.name, value, descriptor, ignore_override=True)
+                return
+            except InvalidParameterValueException:      # out of the descriptor's range
+                pass
+        raise InputError(f'{spec.name} must be {spec.rule}, got {show(given)}')
+
+    def before_set_parameters(self, parameters: list[Parameter]) -> list[Parameter]:
+        """Give an integer set at run time the parameter's type, as at start-up (`_declare`)."""
+        specs = {spec.name: spec for spec in PARAMETERS}
+        converted = []
+        for parameter in parameters:
+            spec = specs.get(parameter.name)
+            value = None if spec is None else converted_value(spec, parameter.value)
+            converted.append(parameter if value is None or value is parameter.value
+                             else Parameter(parameter.name, value=value))
+        return converted
 
     def on_set_parameters(self, parameters) -> SetParametersResult:
         """Refuse a change that makes the parameters invalid, with the reason."""
@@ -420,7 +475,8 @@ class RandvibNode(Node):
         self.stop()
         if self._recorder is not None:
             self._recorder.stop()
-        self._sweep_server.destroy()
+        if self._sweep_server is not None:
+            self._sweep_server.destroy()
         super().destroy_node()
 
 

@@ -69,6 +69,15 @@ class ParameterSpec:
     constraints: str
     range: tuple[float, float] | None = None
 
+    @property
+    def rule(self) -> str:
+        """What a value must be, its type included ('a number in (0, 1), ends excluded')."""
+        if isinstance(self.default, str):
+            return f'text: {self.constraints}'
+        if isinstance(self.default, float):
+            return f'a number {self.constraints}'
+        return self.constraints                         # 'an integer from ...'
+
 
 PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec('model', DEFAULT_MODEL,
@@ -123,6 +132,25 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
 
 PARAMETER_DEFAULTS: dict[str, str | int | float] = {p.name: p.default for p in PARAMETERS}
 """Default value of each parameter."""
+
+
+def converted_value(spec: ParameterSpec, value):
+    """
+    `value` as the type of parameter `spec`, where nothing the user typed is lost; else None.
+
+    A value of the parameter's type is itself. An integer given for a double becomes that
+    number (``log_max_duration:=600`` is 600.0 s) and for a string its digits
+    (``modes:=3`` is '3'); ROS types ``-p`` values by their look and refuses such integers.
+    Booleans, arrays and other mismatches give None.
+    """
+    kind = type(spec.default)
+    if isinstance(value, bool):
+        return None
+    if type(value) is kind:
+        return value
+    if isinstance(value, int) and kind in (float, str):
+        return kind(value)
+    return None
 
 
 @dataclass(frozen=True)
