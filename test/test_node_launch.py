@@ -3,6 +3,7 @@
 import os
 import signal
 import sys
+import time
 
 import pytest
 from rcl_interfaces.srv import GetParameters
@@ -118,3 +119,21 @@ def test_node_starts_from_params_files(tmp_path, truss):
                 client.close()
     finally:
         assert process.stop(signal.SIGINT) == 0, process.output()
+
+
+@pytest.mark.parametrize('sig, status', [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_stopping_signal_stops_the_nodes_and_exits_128_plus_its_number(tmp_path, sig, status):
+    namespace = f'stop_{sig.name.lower()}'
+    launch_file = tmp_path / 'one.yaml'
+    launch_file.write_text(yaml.safe_dump({'launch': [node(namespace=namespace)]}))
+    launcher = Process([sys.executable, '-m', 'randvib_ros.cli', 'ros', 'launch',
+                        str(launch_file)], tmp_path / 'launch.log')
+    deadline = time.monotonic() + 120
+    while f'[{namespace}/randvib] [INFO]' not in launcher.output():      # the node is up
+        assert launcher.popen.poll() is None, launcher.output()
+        assert time.monotonic() < deadline, launcher.output()
+        time.sleep(0.2)
+    assert launcher.stop(sig, timeout_s=60) == status, launcher.output()
+    output = launcher.output()
+    assert f'[{namespace}/randvib] exited with code 0' in output, output
+    assert 'Traceback' not in output

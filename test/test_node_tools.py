@@ -37,7 +37,7 @@ def launched(tmp_path_factory):
         finally:
             for client in clients.values():
                 client.close()
-    assert launcher.stop(signal.SIGINT) == 0, launcher.output()
+    assert launcher.stop(signal.SIGINT) == 130, launcher.output()     # as after Ctrl-C
     output = launcher.output()
     for label in ('truss_a/randvib', 'truss_b/randvib'):
         assert f'[{label}] exited with code 0' in output, output

@@ -18,7 +18,9 @@ so the same file also runs under `ros2 launch` where ROS is fully installed::
 
 Parameters apply in the order given (a later entry overrides an earlier one). Each node's
 output is printed with a ``[namespace/name]`` prefix. SIGINT or SIGTERM (Ctrl-C) stops every
-node with SIGINT and waits for it (SIGTERM, then SIGKILL, after `STOP_TIMEOUT_S`).
+node with SIGINT and waits for it (SIGTERM, then SIGKILL, after `STOP_TIMEOUT_S`); the exit
+status is then 128 + the signal's number, as a shell reports it (130 for Ctrl-C, 143 for
+SIGTERM). Without a signal it is the first non-zero status of a node, or 0 once all exited.
 No rclpy needed here: each node runs in its own process.
 """
 
@@ -47,6 +49,9 @@ EXECUTABLES = {'randvib_node': 'randvib_ros.node.server'}
 NODE_KEYS = frozenset(('pkg', 'exec', 'name', 'namespace', 'param', 'output', 'ros_args'))
 STOP_TIMEOUT_S = 10.0
 """Seconds a node gets to exit after SIGINT, then again after SIGTERM [s]."""
+
+SIGNAL_EXIT_BASE = 128
+"""Exit status after a stopping signal: this plus its number (130 = SIGINT, shell style)."""
 
 _FIND_PKG_SHARE = re.compile(r'\$\(find-pkg-share\s+([A-Za-z0-9_]+)\)')
 
@@ -192,6 +197,7 @@ class Launcher:
         self.processes: list[subprocess.Popen] = []
         self._readers: list[threading.Thread] = []
         self._stop = threading.Event()
+        self.signal: int | None = None          # the signal that asked for the stop, if any
         self._write_lock = threading.Lock()
         self._folder = tempfile.TemporaryDirectory(prefix='randvib-launch-')
 
@@ -211,8 +217,10 @@ class Launcher:
             reader.start()
             self._readers.append(reader)
 
-    def request_stop(self, *_) -> None:
-        """Ask `wait` to stop the nodes (a signal handler)."""
+    def request_stop(self, signum: int | None = None, _frame=None) -> None:
+        """Ask `wait` to stop the nodes (a signal handler: `signum` is kept for the status)."""
+        if signum is not None and self.signal is None:
+            self.signal = signum
         self._stop.set()
 
     def wait(self) -> int:
@@ -224,6 +232,8 @@ class Launcher:
         codes = [p.returncode for p in self.processes]
         for spec, code in zip(self.nodes, codes):
             self._say(spec.label, f'exited with code {code}')
+        if self.signal is not None:
+            return SIGNAL_EXIT_BASE + self.signal
         return next((c for c in codes if c != 0), 0)
 
     def stop(self) -> None:
