@@ -3,6 +3,7 @@
 import os
 import signal
 import sys
+import time
 
 import pytest
 from ros_support import ROOT, Client, Process, ros_context
@@ -35,16 +36,16 @@ def test_params_keep_their_order_and_types(tmp_path):
     spec, = parse_launch({'launch': [node(namespace='/a/b/', name='n1', param=params,
                                           ros_args='--log-level warn')]})
     assert spec.full_name == '/a/b/n1' and spec.label == 'a/b/n1'
-    assert spec.params == [{'damping_ratio': 1.0}, str(params_file),
+    assert spec.params == [{'damping_ratio': 1}, str(params_file),
                            {'modes': 'auto', 'method': 'paper'}]
-    assert isinstance(spec.params[0]['damping_ratio'], float)      # the parameter is a double
+    assert type(spec.params[0]['damping_ratio']) is int      # as written: the node converts it
     command = node_command(spec, str(tmp_path))
     assert command[:4] == [sys.executable, '-m', 'randvib_ros.node.server', '--ros-args']
     assert command[4:8] == ['-r', '__node:=n1', '-r', '__ns:=/a/b']
     files = [command[i + 1] for i, arg in enumerate(command) if arg == '--params-file']
     assert files[1] == str(params_file)
     assert yaml.safe_load(open(files[0])) == {'/a/b/n1': {'ros__parameters':
-                                                          {'damping_ratio': 1.0}}}
+                                                          {'damping_ratio': 1}}}
     assert yaml.safe_load(open(files[2])) == {'/a/b/n1': {'ros__parameters':
                                                           {'modes': 'auto', 'method': 'paper'}}}
     assert command[-2:] == ['--log-level', 'warn']
@@ -114,3 +115,21 @@ def test_node_starts_from_params_files(tmp_path, truss):
                 client.close()
     finally:
         assert process.stop(signal.SIGINT) == 0, process.output()
+
+
+@pytest.mark.parametrize('sig, status', [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_stopping_signal_stops_the_nodes_and_exits_128_plus_its_number(tmp_path, sig, status):
+    namespace = f'stop_{sig.name.lower()}'
+    launch_file = tmp_path / 'one.yaml'
+    launch_file.write_text(yaml.safe_dump({'launch': [node(namespace=namespace)]}))
+    launcher = Process([sys.executable, '-m', 'randvib_ros.cli', 'ros', 'launch',
+                        str(launch_file)], tmp_path / 'launch.log')
+    deadline = time.monotonic() + 120
+    while f'[{namespace}/randvib] [INFO]' not in launcher.output():      # the node is up
+        assert launcher.popen.poll() is None, launcher.output()
+        assert time.monotonic() < deadline, launcher.output()
+        time.sleep(0.2)
+    assert launcher.stop(sig, timeout_s=60) == status, launcher.output()
+    output = launcher.output()
+    assert f'[{namespace}/randvib] exited with code 0' in output, output
+    assert 'Traceback' not in output
