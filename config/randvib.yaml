@@ -9,3 +9,4 @@
     damping_ratio: 0.05           # [-] modal damping ratio zeta, in (0, 1); Q = 1 / (2 zeta)
     modes: 'all'                  # all | auto (the paper's 1 % rule) | 1-based numbers '1-5,7'
     method: 'modal'               # modal | paper (Eq. 19 as printed)
+    log_flush: 'chunk'            # chunk | message (each call logged before its reply) | fsync

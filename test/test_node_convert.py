@@ -42,11 +42,12 @@ def test_defaults_are_the_design_defaults(defaults):
                                  'max_sweep_points': 1_000_000,
                                  'max_sweep_memory': 1 << 30, 'log_path': '',
                                  'log_max_size': 0, 'log_max_duration': 0.0,
-                                 'service_introspection': 'off'}
+                                 'log_flush': 'chunk', 'service_introspection': 'off'}
     assert [p.name for p in PARAMETERS] == ['model', 'psd', 'damping_ratio', 'modes', 'method',
                                             'max_sweep_points', 'max_sweep_memory',
                                             'log_path', 'log_max_size',
-                                            'log_max_duration', 'service_introspection']
+                                            'log_max_duration', 'log_flush',
+                                            'service_introspection']
     assert all('[' in p.description for p in PARAMETERS if not isinstance(p.default, str))
     assert defaults.model.source == 'builtin:paper_truss'
     assert defaults.psd.band_hz == (1.0, 500.0)

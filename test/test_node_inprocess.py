@@ -106,6 +106,7 @@ def test_parameter_change_takes_effect_for_later_requests(restore, graph, truss)
     ('modes', '30', 'modes must be 1-based mode numbers from 1 to 24'),
     ('method', 'nastran', 'method must be one of modal, paper'),
     ('model', 'builtin:bracket', 'model must be one of builtin:paper_truss'),
+    ('log_flush', 'sometimes', "log_flush must be one of chunk, message, fsync, got 'sometimes'"),
 ])
 def test_bad_parameter_is_refused_with_a_reason(graph, name, value, reason):
     node, _ = graph

@@ -8,6 +8,7 @@ import textwrap
 import warnings
 
 from mcap.reader import make_reader
+from mcap.writer import Writer
 from mcap_ros2.decoder import DecoderFactory
 import numpy as np
 import pytest
@@ -31,6 +32,7 @@ from randvib_ros.node.recorder import NodeRecorder, RecordingConfig, make_topic
 from randvib_ros.node.settings import settings_from_parameters
 from randvib_ros.recording.layout import (
     DEFINITION_DELIMITER,
+    FLUSH_MODES,
     METADATA_NAME,
     REQUEST_RECEIVED,
     RESPONSE_SENT,
@@ -241,10 +243,136 @@ def test_flush_budget_makes_messages_durable_while_open(tmp_path, topics, messag
     big.abandon()
 
 
-def test_split_by_size_repeats_latched_messages_and_metadata(tmp_path, topics, messages):
+def test_message_flush_puts_each_write_on_the_os_as_its_own_chunk(tmp_path, topics,
+                                                                  messages):
+    """'message' mode: readable at once, no tick or clock; a pair written as one chunk."""
+    clock = FakeClock()                                     # never advanced
+    path = tmp_path / 'each.mcap'
+    writer = LogWriter(path, topics, clock=clock, flush_mode='message')
+    serialized = [(topic, serialize_message(message)) for topic, message in messages]
+    written = []
+    for k, (topic, data) in enumerate(serialized):
+        pair = topic == EVENTS and k % 2 == 1                # the request of each call
+        writer.write(topic, data, T0 + k, flush=not pair)
+        written.append((topic, data))
+        got = [(m.topic, m.data) for m in LogReader(path).messages()]
+        assert got == (written[:-1] if pair else written), k
+    (summary,) = LogReader(path).summary()
+    assert not summary.complete and summary.chunk_count == 4   # info, 2 calls, sweep
+    writer.abandon()                                        # what SIGKILL leaves
+    assert [(m.topic, m.data) for m in LogReader(path).messages()] == serialized
+
+
+def test_message_flush_file_cut_anywhere_keeps_every_finished_write(tmp_path, topics,
+                                                                    messages):
+    path = tmp_path / 'each.mcap'
+    writer = LogWriter(path, topics, flush_mode='message')
+    boundaries = []
+    for k in range(9):
+        topic, message = messages[k % len(messages)]
+        writer.write(topic, serialize_message(message), T0 + k * 1000)
+        boundaries.append((writer._sink.tell(), k + 1))
+    writer.close()
+    data = path.read_bytes()
+    with open(path, 'rb') as handle:                        # closed: the stock reader, indexed
+        reader = make_reader(handle, decoder_factories=[decoder_factory()])
+        assert reader.get_summary().statistics.chunk_count == 9
+        assert len(list(reader.iter_decoded_messages())) == 9
+    full = [(m.topic, m.data) for m in LogReader(path).messages()]
+    cut_path = tmp_path / 'cut.mcap'
+    for cut in sorted(set(range(8, len(data), 211)) | {b for b, _ in boundaries}):
+        cut_path.write_bytes(data[:cut])
+        got = [(m.topic, m.data) for m in LogReader(cut_path).messages()]
+        assert got == full[:len(got)], cut
+        assert len(got) >= max([n for b, n in boundaries if b <= cut], default=0), cut
+
+
+def test_fsync_flush_syncs_each_chunk_metadata_and_new_folders(tmp_path, topics, messages,
+                                                               monkeypatch):
+    synced = []
+    real_fsync = os.fsync
+
+    def fsync(fd):
+        synced.append(Path(os.readlink(f'/proc/self/fd/{fd}')))
+        real_fsync(fd)
+
+    monkeypatch.setattr(os, 'fsync', fsync)
+    path = tmp_path / 'new' / 'deeper' / 'log.mcap'
+    writer = LogWriter(path, topics, flush_mode='fsync')
+    assert {path, path.parent, path.parent.parent, tmp_path} <= set(synced)
+    for k, (topic, message) in enumerate(messages):
+        synced.clear()
+        writer.write(topic, serialize_message(message), T0 + k)
+        assert synced == [path], k                           # each write: its chunk, synced
+        assert len(list(LogReader(path).messages())) == k + 1
+    synced.clear()
+    writer.add_metadata(METADATA_NAME, {'since_ns': '1'})
+    assert synced == [path]
+    synced.clear()
+    writer.close()
+    assert synced == [path]                                   # the summary too
+    folder_log = LogWriter(tmp_path / 'bag', topics, flush_mode='fsync')
+    assert tmp_path / 'bag' / 'metadata.yaml.tmp' in synced and tmp_path / 'bag' in synced
+    folder_log.close()
+    synced.clear()
+    write_log(tmp_path / 'plain.mcap', topics, messages, flush_mode='message')
+    assert synced == []                                       # 'message': the OS only
+
+
+def test_flush_mode_switches_in_the_same_file(tmp_path, topics, messages):
+    clock = FakeClock()
+    path = tmp_path / 'switch.mcap'
+    writer = LogWriter(path, topics, clock=clock)
+    writer.write(INFO, serialize_message(messages[0][1]), T0)
+    assert list(LogReader(path).messages()) == []          # waits in the chunk
+    writer.set_flush_mode('message')
+    assert len(list(LogReader(path).messages())) == 1      # due at once in the new mode
+    writer.write(SWEEPS, serialize_message(messages[-1][1]), T0 + 1)
+    assert len(list(LogReader(path).messages())) == 2
+    with pytest.raises(ValueError, match="^flush_mode must be one of chunk, message, fsync, "
+                                         "got 'sometimes'$"):
+        writer.set_flush_mode('sometimes')
+    writer.close()
+    assert writer.files == [path] and LogReader(path).complete
+
+
+def test_crashed_unchunked_file_reads_every_complete_message(tmp_path, topics, messages):
+    """Message records outside chunks (a writer without chunking) are read from a cut file."""
+    path = tmp_path / 'flat.mcap'
+    with open(path, 'wb') as handle:
+        writer = Writer(handle, use_chunking=False)
+        writer.start(profile='ros2')
+        channels = {}
+        for topic in topics:
+            schema = writer.register_schema(topic.type_name, 'ros2msg',
+                                            topic.definition.encode())
+            channels[topic.name] = writer.register_channel(topic.name, 'cdr', schema,
+                                                           topic.channel_metadata())
+        ends = []
+        for k, (topic, message) in enumerate(messages):
+            writer.add_message(channels[topic], T0 + k, serialize_message(message), T0 + k)
+            ends.append(handle.tell())
+        writer.finish()
+    data = path.read_bytes()
+    full = list(LogReader(path).decoded())
+    assert len(full) == len(messages) and LogReader(path).summary()[0].chunk_count == 0
+    cut_path = tmp_path / 'cut.mcap'
+    for count, end in enumerate(ends, start=1):
+        for cut in (end - 1, end):
+            cut_path.write_bytes(data[:cut])
+            got = list(LogReader(cut_path).decoded())
+            assert len(got) == (count if cut == end else count - 1), cut
+            for (_, decoded), (_, sent) in zip(got, messages):
+                assert_same(decoded, sent)
+
+
+@pytest.mark.parametrize('flush_mode', FLUSH_MODES)
+def test_split_by_size_repeats_latched_messages_and_metadata(tmp_path, topics, messages,
+                                                             flush_mode):
     events = [m for m in messages if m[0] == EVENTS]
     stream = [messages[0]] + events * 8
-    writer = write_log(tmp_path / 'split.mcap', topics, stream, max_bytes=30_000)
+    writer = write_log(tmp_path / 'split.mcap', topics, stream, max_bytes=30_000,
+                       flush_mode=flush_mode)
     files = writer.files
     assert len(files) >= 3
     assert [f.name for f in files] == [f'split_{k}.mcap' for k in range(len(files))]
@@ -257,9 +385,10 @@ def test_split_by_size_repeats_latched_messages_and_metadata(tmp_path, topics, m
     assert len(reader.metadata(METADATA_NAME)) == len(files)
 
 
-def test_split_by_duration_into_a_rosbag2_folder(tmp_path, topics, messages):
+@pytest.mark.parametrize('flush_mode', FLUSH_MODES)
+def test_split_by_duration_into_a_rosbag2_folder(tmp_path, topics, messages, flush_mode):
     folder = tmp_path / 'bag'
-    with LogWriter(folder, topics, max_duration_s=0.0025) as writer:
+    with LogWriter(folder, topics, max_duration_s=0.0025, flush_mode=flush_mode) as writer:
         for k in range(10):
             writer.write(EVENTS, serialize_message(messages[1][1]), T0 + k * 1_000_000)
     assert [f.name for f in writer.files] == [f'bag_{k}.mcap' for k in range(4)]
@@ -288,6 +417,57 @@ def test_an_unforeseen_recording_fault_stops_only_the_recording(tmp_path, topics
     with open(tmp_path / 'run.mcap', 'rb') as handle:
         [(channel, message)] = [(c.topic, m) for _, c, m in make_reader(handle).iter_messages()]
     assert channel == INFO and message.log_time == T0  # what came before stays readable
+
+
+def logged_pairs(path):
+    """(request, response) of each logged call, by sequence number."""
+    events = {}
+    for _, event in LogReader(path).decoded([EVENTS]):
+        events.setdefault(event.info.sequence_number, {})[event.info.event_type] = event
+    return [(e[REQUEST_RECEIVED].request[0], e[RESPONSE_SENT].response[0])
+            for _, e in sorted(events.items())]
+
+
+def test_recorder_in_message_mode_writes_before_it_returns(tmp_path, topics, messages):
+    """Each call that hands the recorder a message has written it when it returns."""
+    reports = []
+    path = tmp_path / 'run.mcap'
+    info, sweep = messages[0][1], messages[-1][1]
+    calls = [(messages[k][1].request[0], messages[k + 1][1].response[0]) for k in (1, 3)]
+    recorder = NodeRecorder(reports.append, EvaluateComponent, EVENTS)
+    recorder.start(RecordingConfig(str(path), flush='message'), topics,
+                   initial=[(INFO, info, T0)],
+                   metadata={'package': 'randvib_ros', 'since_ns': '0', 'parameters': '{}'})
+    assert [m.topic for m in LogReader(path).messages()] == [INFO]
+    assert len(LogReader(path).run_metadata()) == 1
+    for k, (request, response) in enumerate(calls):
+        recorder.evaluation(request, response, T0 + 10 * k + 1, T0 + 10 * k + 2)
+        logged = logged_pairs(path)                       # no drain, no background thread
+        assert len(logged) == k + 1
+        assert_same(logged[-1][0], request)
+        assert_same(logged[-1][1], response)
+    recorder.message(SWEEPS, sweep, T0 + 100)
+    (_, decoded), = LogReader(path).decoded([SWEEPS])
+    assert_same(decoded, sweep)
+    assert LogReader(path).summary()[0].chunk_count == 4    # info, each call, the sweep
+    recorder.stop()
+    assert reports == [] and LogReader(path).complete
+
+
+def test_recorder_flush_mode_switches_in_the_same_log(tmp_path, topics, messages):
+    path = tmp_path / 'run.mcap'
+    request, response = messages[1][1].request[0], messages[2][1].response[0]
+    recorder = NodeRecorder(lambda text: None, EvaluateComponent, EVENTS)
+    recorder.start(RecordingConfig(str(path)), topics)
+    recorder.evaluation(request, response, T0, T0 + 1)       # waits for a drain
+    assert logged_pairs(path) == []
+    recorder.set_flush('message')
+    assert len(logged_pairs(path)) == 1                      # written at the switch
+    recorder.evaluation(request, response, T0 + 2, T0 + 3)
+    assert len(logged_pairs(path)) == 2
+    assert recorder.config.flush == 'message' and recorder.files == [path]
+    recorder.stop()
+    assert LogReader(path).complete and len(logged_pairs(path)) == 2
 
 
 def test_existing_file_and_unwritable_folder_raise(tmp_path, topics):
@@ -368,6 +548,7 @@ def test_replay_keeps_the_original_spacing_divided_by_the_rate(tmp_path, topics,
     ('log_max_duration', -0.5, r'^log_max_duration must be from 0 to 1e9 \[s\], got -0.5$'),
     ('service_introspection', 'all', r'^service_introspection must be one of off, metadata, '
                                      r"contents, got 'all'$"),
+    ('log_flush', 'always', r"^log_flush must be one of chunk, message, fsync, got 'always'$"),
 ])
 def test_recording_parameters_are_validated(name, value, match):
     with pytest.raises(InputError, match=match):

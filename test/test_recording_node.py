@@ -310,6 +310,81 @@ def test_sigkill_loses_at_most_the_last_chunk(tmp_path, context):
     assert randvib(['bag', 'verify', str(log)]) == 0
 
 
+@pytest.mark.parametrize('flush, switch_at_run_time, split', [
+    ('message', False, False),
+    ('message', True, True),         # set at run time, on a log split by size
+    ('fsync', False, False),
+])
+def test_sigkill_loses_no_answered_call_when_each_message_is_flushed(
+        tmp_path, context, capsys, flush, switch_at_run_time, split):
+    """With log_flush 'message' or 'fsync' every answered call is in the killed node's log."""
+    log = tmp_path / 'crash.mcap'
+    options = ['-p', f'log_path:={log}']
+    if not switch_at_run_time:
+        options += ['-p', f'log_flush:={flush}']
+    if split:
+        options += ['-p', 'log_max_size:=60000']            # about six calls a file
+    process = Process(node_command('-r', '__ns:=/each', *options), tmp_path / 'node.log')
+    client = Client(context, target='/each/randvib')
+    answered = []
+    try:
+        client.wait_ready()
+        info = client.latest(ModelInfo, '/each/randvib/model_info')
+        if switch_at_run_time:
+            answered.append(client.call(**dict(CALLS[0], hard_mounted_frequency=49.0)))
+            set_parameter(client, '/each/randvib', 'log_flush', flush)
+        handle = client.send_goal(**SWEEP)
+        sweep = client.wait(handle.get_result_async()).result.result
+        for k in range(30):
+            fields = dict(CALLS[k % 2], hard_mounted_frequency=50.0 + 7.0 * k)
+            answered.append(client.call(**fields))
+        process.popen.send_signal(signal.SIGKILL)        # at once after the last answer
+        process.popen.wait(timeout=TIMEOUT_S)
+    finally:
+        client.close()
+        process.stop()
+        clean_shared_memory()
+    reader = LogReader(log)
+    assert not reader.complete
+    assert (len(reader.files) > 2) == split, reader.files
+    calls = logged_calls(log, 'each')
+    by_frequency = {c[0].hard_mounted_frequency: c for c in calls}
+    sent = [dict(CALLS[k % 2], hard_mounted_frequency=50.0 + 7.0 * k) for k in range(30)]
+    if switch_at_run_time:
+        sent.insert(0, dict(CALLS[0], hard_mounted_frequency=49.0))
+    assert len(answered) == len(sent) and all(r.success for r in answered)
+    for fields, response in zip(sent, answered):
+        request, logged, received_ns, sent_ns = by_frequency[fields['hard_mounted_frequency']]
+        assert_same(request, EvaluateComponent.Request(**fields))
+        assert_same(logged, response)
+        assert received_ns <= sent_ns
+    logged_sweeps = [v for _, v in reader.decoded(['/each/randvib/sweep_results'])]
+    assert len(logged_sweeps) == len(reader.files)            # latched: repeated in each file
+    for logged_sweep in logged_sweeps:
+        assert_same(logged_sweep, sweep)
+    infos = [v for _, v in reader.decoded(['/each/randvib/model_info'])]
+    assert infos and all(v.model_hash == info.model_hash for v in infos)
+    flushes = [m['parameters']['log_flush'] for m in reader.run_metadata()]
+    assert flushes[-1] == flush and flushes[0] == ('chunk' if switch_at_run_time else flush)
+    if not switch_at_run_time:                       # one chunk per call, sweep, model info
+        (summary,) = reader.summary()
+        assert summary.chunk_count == len(calls) + 2 == summary.message_count - len(calls)
+    assert randvib(['bag', 'info', '--json', str(log)]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert not data['files'][-1]['complete']
+    assert data['services'][0]['requests'] == data['services'][0]['responses'] == len(calls)
+    assert randvib(['bag', 'verify', str(log)]) == 0
+    out = capsys.readouterr().out
+    assert f'verify: {len(calls)} evaluate requests, {len(logged_sweeps)} sweeps recomputed' \
+        in out and out.rstrip().endswith('PASS')
+    assert randvib(['bag', 'export', str(log), '-o', str(tmp_path / 'sweeps.json')]) == 0
+    exported = json.loads((tmp_path / 'sweeps.json').read_text())
+    assert len(exported) == len(logged_sweeps)
+    for record in exported:
+        assert record['fc_hz'] == list(sweep.fc_hz)
+        np.testing.assert_array_equal(np.ravel(record['sigma_g']), sweep.sigma_g)
+
+
 def test_unwritable_log_folder_keeps_the_node_serving(tmp_path, context):
     blocker = tmp_path / 'not_a_folder'
     blocker.write_text('')
@@ -388,7 +463,8 @@ def test_external_recorder_records_the_node_topics(tmp_path, context):
     try:
         client.wait_ready()
         recorder = Process([sys.executable, '-m', 'randvib_ros.cli', 'bag', 'record',
-                            '--target', '/ext/randvib', '-o', str(out)], tmp_path / 'rec.log')
+                            '--target', '/ext/randvib', '-o', str(out), '--flush', 'message'],
+                           tmp_path / 'rec.log')
         assert client.spin_until(lambda: 'recording /ext' in recorder.output(), timeout_s=20)
         client.spin_for(1.0)
         response = client.call(**CALLS[1])
@@ -402,6 +478,8 @@ def test_external_recorder_records_the_node_topics(tmp_path, context):
     assert status == 0, recorder.output()
     reader = LogReader(out)
     assert reader.complete and (out / 'metadata.yaml').is_file()
+    (summary,) = reader.summary()
+    assert summary.chunk_count == summary.message_count      # --flush message: one each
     got = {}
     for message, value in reader.decoded():
         got.setdefault(message.topic, []).append(value)

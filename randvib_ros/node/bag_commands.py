@@ -8,6 +8,8 @@ never load rclpy).
 
 from __future__ import annotations
 
+from randvib_ros.recording.layout import FLUSH_MODES
+
 DEFAULT_TARGET = '/randvib'
 
 
@@ -38,6 +40,10 @@ def register(subparsers) -> None:
                         help='split into numbered files before one exceeds this size [B]')
     record.add_argument('--max-bag-duration', type=float, default=0.0,
                         help='split into numbered files of at most this time span [s]')
+    record.add_argument('--flush', choices=FLUSH_MODES, default='chunk',
+                        help="when messages reach the OS: 'chunk' (1 MiB or 1 s at a time, "
+                             "the default), 'message' (each as it arrives) or 'fsync' "
+                             "(each, forced to the disk)")
     record.set_defaults(func=_run('bag_ros', 'run_record'))
 
     replay = sub.add_parser('replay', help="re-publish a log's topics with their original "

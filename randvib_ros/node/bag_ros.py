@@ -139,7 +139,7 @@ def run_record(args) -> int:
             topics = [make_topic(name, type_name, latched, 1 if latched else 256)
                       for name, type_name, latched in plan]
             writer = LogWriter(output, topics, max_bytes=args.max_bag_size,
-                               max_duration_s=args.max_bag_duration)
+                               max_duration_s=args.max_bag_duration, flush_mode=args.flush)
             counts = {name: 0 for name, _, _ in plan}
             state = {'metadata': False}
 

@@ -4,7 +4,10 @@ The node's MCAP recording: full message definitions, topics, and the log writing
 `NodeRecorder` takes the node's traffic from its callbacks (an append to a list of waiting
 messages) and, after each evaluate response is sent or on its background thread, serialises
 each message with `rclpy.serialization.serialize_message` (the CDR bytes the middleware
-sends) and writes it with `randvib_ros.recording.writer.LogWriter`.
+sends) and writes it with `randvib_ros.recording.writer.LogWriter`. With the `log_flush`
+parameter at 'message' or 'fsync' it writes each message in the callback that hands it
+over, as a chunk of its own, before the callback returns: so before the response is sent or
+the sweep result published.
 Each evaluate call becomes two `EvaluateComponent_Event` messages (REQUEST_RECEIVED with
 the request, RESPONSE_SENT with the response) with the same `sequence_number`, the node's
 count of calls since it started; rclpy hands a service callback no client identity, so
@@ -18,6 +21,7 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import dataclasses
 from dataclasses import dataclass
 import itertools
 import json
@@ -161,11 +165,17 @@ def service_event_topic(service_name: str) -> str:
 
 @dataclass(frozen=True)
 class RecordingConfig:
-    """Where and how the node records: log path and splitting limits [B], [s]."""
+    """Where and how the node records: log path, splitting limits [B], [s], flush mode."""
 
     path: str
     max_bytes: int = 0
     max_duration_s: float = 0.0
+    flush: str = 'chunk'
+
+    @property
+    def writes_at_once(self) -> bool:
+        """Whether each message is written, a chunk of its own, when it is handed over."""
+        return self.flush != 'chunk'
 
 
 class NodeRecorder:
@@ -177,7 +187,9 @@ class NodeRecorder:
     between requests and never competes with an evaluation for the GIL (a writer thread of
     its own did, adding ~30 % to each round trip on two cores); a background thread drains
     every `DRAIN_PERIOD_S` what no evaluation drained (sweep results, a node spun by another
-    executor) and keeps the time-based chunk flush.
+    executor) and keeps the time-based chunk flush. When `config.writes_at_once` (flush
+    'message' or 'fsync'), each call that hands over a message writes it, with whatever was
+    waiting, and finishes its chunk before it returns.
 
     Parameters
     ----------
@@ -231,7 +243,8 @@ class NodeRecorder:
             self.files = []
             try:
                 self._writer = LogWriter(config.path, topics, max_bytes=config.max_bytes,
-                                         max_duration_s=config.max_duration_s)
+                                         max_duration_s=config.max_duration_s,
+                                         flush_mode=config.flush)
             except RecordingError as exc:
                 self._writer = None
                 self._fail(exc)
@@ -240,6 +253,9 @@ class NodeRecorder:
             if metadata is not None:
                 pending.append(('metadata', metadata))
             self._pending = pending
+            if config.writes_at_once:
+                with self._write_lock:
+                    self._write_pending()
             self._stop_thread = threading.Event()
             self._thread = threading.Thread(target=self._run, args=(self._stop_thread,),
                                             daemon=True, name='randvib_recorder')
@@ -252,6 +268,21 @@ class NodeRecorder:
             if thread is not None:
                 self._stop_thread.set()
                 thread.join()
+
+    def set_flush(self, mode: str) -> None:
+        """Flush later messages as `mode` ('chunk', 'message', 'fsync') says, same file."""
+        with self._write_lock:
+            if self.config is None or self.config.flush == mode:
+                return
+            self.config = dataclasses.replace(self.config, flush=mode)
+            if self._writer is None:
+                return
+            try:
+                self._write_pending()
+                self._writer.set_flush_mode(mode)
+            except RecordingError as exc:
+                self._fail(exc)
+                self._writer = None
 
     def evaluation(self, request, response, received_ns: int, sent_ns: int) -> None:
         """Record one evaluate call (request received at, response sent at [ns])."""
@@ -290,6 +321,9 @@ class NodeRecorder:
                              f'messages ({QUEUE_DEPTH} waiting)')
             return
         pending.append(item)
+        if self.config.writes_at_once:
+            with self._write_lock:
+                self._write_pending()
 
     def _run(self, stop: threading.Event) -> None:
         while not stop.wait(DRAIN_PERIOD_S):
@@ -352,7 +386,9 @@ class NodeRecorder:
                 event.response = [response]
             data = serialize(event)
             event.request, event.response = [], []
-            writer.write(self.event_topic, data, stamp, sequence=sequence, flush=flush)
+            # The pair shares a chunk: a flush, if any, after the response.
+            writer.write(self.event_topic, data, stamp, sequence=sequence,
+                         flush=flush and kind == RESPONSE_SENT)
 
     def _fail(self, exc: RecordingError) -> None:
         self.failed = str(exc)

@@ -17,10 +17,15 @@ With the `log_path` parameter set, the node records to an MCAP log (rosbag2 layo
 `randvib_ros.node.recorder`): every evaluate request and response as service events on
 ``~/evaluate_component/_service_event``, every sweep result, the model info, and a metadata
 record of the package version, model and parameters in force; `log_max_size` and
-`log_max_duration` split it into numbered files. Setting `log_path` at run time closes the
-current log and opens the new one ('' stops recording). With `service_introspection` set to
-'contents', rcl also publishes those service events on that topic, for an outside recorder
-(`randvib bag record`, `ros2 bag record --services`).
+`log_max_duration` split it into numbered files. `log_flush` says when the log reaches the
+operating system: 'chunk' (a chunk of up to 1 MiB or 1 s at a time, after the responses go
+out), 'message' (each evaluate call, sweep result and model info as a chunk of its own,
+written before the response is sent or the result published, so that a SIGKILL loses
+nothing answered) or 'fsync' ('message', forced to the disk: a power loss loses nothing
+answered). Setting `log_path` at run time closes the current log and opens the new one
+('' stops recording); `log_flush` applies to the next messages of the same log. With
+`service_introspection` set to 'contents', rcl also publishes those service events on that
+topic, for an outside recorder (`randvib bag record`, `ros2 bag record --services`).
 
 The node runs on a `ServingExecutor` (`node_executor`): evaluations in the spinning thread,
 one at a time in arrival order (they hold the GIL: concurrent ones would only slow each
@@ -31,6 +36,7 @@ the parameter services on worker threads, so evaluations are answered while a sw
 from __future__ import annotations
 
 import collections
+import dataclasses
 import os
 import sys
 import threading
@@ -219,9 +225,9 @@ class RandvibNode(Node):
     def publish_model_info(self) -> None:
         """Publish the loaded model on ~/model_info (latched), and record it."""
         self._model_info = model_info_from_model(self._settings.model)
-        self._model_info_pub.publish(self._model_info)
-        if self._recorder is not None:
+        if self._recorder is not None:             # logged first: see `log_flush`
             self._recorder.message(self._model_info_pub.topic_name, self._model_info)
+        self._model_info_pub.publish(self._model_info)
 
     # --- recording --------------------------------------------------------------------------
 
@@ -235,7 +241,7 @@ class RandvibNode(Node):
         if settings is None or not settings.log_path:
             return None
         return RecordingConfig(settings.log_path, settings.log_max_size,
-                               settings.log_max_duration)
+                               settings.log_max_duration, settings.log_flush)
 
     def _metadata(self) -> dict[str, str]:
         model_info = self._model_info or model_info_from_model(self._settings.model)
@@ -247,9 +253,10 @@ class RandvibNode(Node):
         """Open, change or close the log at start and after a parameter change."""
         config = self._recording_config(self._settings)
         before = self._recording_config(previous)
-        if previous is not None and config == before:
-            if config is not None:
-                self._recorder.metadata(self._metadata())      # the parameters now in force
+        if config is not None and before is not None and \
+                dataclasses.replace(config, flush=before.flush) == before:
+            self._recorder.set_flush(config.flush)             # the same log goes on
+            self._recorder.metadata(self._metadata())          # the parameters now in force
             return
         if config is None:
             if before is not None:
@@ -396,8 +403,8 @@ class RandvibNode(Node):
             return Sweep.Result(success=False, message=str(exc))
         result = sweep_result_from_grid(grid, goal, kwargs, settings.model.source,
                                         stamp=self.get_clock().now().to_msg())
+        self._recorder.message(self._sweep_pub.topic_name, result)   # first: `log_flush`
         self._sweep_pub.publish(result)
-        self._recorder.message(self._sweep_pub.topic_name, result)
         goal_handle.succeed()
         return Sweep.Result(success=True, message='', result=result)
 

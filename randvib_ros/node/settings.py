@@ -21,6 +21,7 @@ from randvib_ros.core.psd import PRESET_NAMES, PsdSpec
 from randvib_ros.core.sweep import CHUNK_BYTES
 from randvib_ros.io.models import DEFAULT_MODEL, cutoff_for_psd, load_model
 from randvib_ros.io.psd_files import DEFAULT_PSD, resolve_psd
+from randvib_ros.recording.layout import FLUSH_MODES
 
 DEFAULT_MAX_SWEEP_POINTS = 1_000_000
 """Default limit of a sweep goal's grid [points]: about a minute of work, tens of MB."""
@@ -112,6 +113,13 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   'split the log into numbered files each spanning at most this time [s]; '
                   '0 = no time limit (rosbag2 --max-bag-duration)',
                   'from 0 to 1e9', (0.0, 1e9)),
+    ParameterSpec('log_flush', 'chunk',
+                  "when the log reaches the OS: 'chunk' (1 MiB or 1 s at a time, after the "
+                  "responses: a SIGKILL loses up to the last second), 'message' (each call, "
+                  "sweep result and model info written before its response: a SIGKILL loses "
+                  "nothing answered) or 'fsync' ('message' forced to the disk: a power loss "
+                  'loses nothing answered; milliseconds a call)',
+                  f"one of {', '.join(FLUSH_MODES)}"),
     ParameterSpec('service_introspection', 'off',
                   'publish every evaluate request and response on '
                   "~/evaluate_component/_service_event (rcl service introspection, what "
@@ -154,6 +162,8 @@ class NodeSettings:
         Size after which the log continues in a new numbered file [B]; 0 = none.
     log_max_duration : float
         Time span after which the log continues in a new numbered file [s]; 0 = none.
+    log_flush : str
+        'chunk', 'message' or 'fsync': when logged messages reach the OS (and the disk).
     service_introspection : str
         'off', 'metadata' or 'contents': what the evaluate service publishes on its event
         topic.
@@ -171,6 +181,7 @@ class NodeSettings:
     log_path: str = ''
     log_max_size: int = 0
     log_max_duration: float = 0.0
+    log_flush: str = 'chunk'
     service_introspection: str = 'off'
 
     @cached_property
@@ -185,7 +196,7 @@ class NodeSettings:
                 'method': self.method, 'max_sweep_points': self.max_sweep_points,
                 'max_sweep_memory': self.max_sweep_memory,
                 'log_path': self.log_path, 'log_max_size': self.log_max_size,
-                'log_max_duration': self.log_max_duration,
+                'log_max_duration': self.log_max_duration, 'log_flush': self.log_flush,
                 'service_introspection': self.service_introspection}
 
 
@@ -227,6 +238,9 @@ def settings_from_parameters(values: Mapping[str, object]) -> NodeSettings:
     log_max_duration = merged['log_max_duration']
     require(isinstance(log_max_duration, (int, float)) and 0 <= log_max_duration <= 1e9,
             'log_max_duration', 'be from 0 to 1e9 [s]', log_max_duration)
+    log_flush = str(merged['log_flush']).strip()
+    require(log_flush in FLUSH_MODES, 'log_flush', f'be one of {", ".join(FLUSH_MODES)}',
+            log_flush)
     introspection = str(merged['service_introspection']).strip()
     require(introspection in INTROSPECTION_STATES, 'service_introspection',
             f'be one of {", ".join(INTROSPECTION_STATES)}', introspection)
@@ -234,5 +248,5 @@ def settings_from_parameters(values: Mapping[str, object]) -> NodeSettings:
                         modes=modes or 'all', method=method, max_sweep_points=int(limit),
                         max_sweep_memory=int(memory),
                         log_path=log_path, log_max_size=int(log_max_size),
-                        log_max_duration=float(log_max_duration),
+                        log_max_duration=float(log_max_duration), log_flush=log_flush,
                         service_introspection=introspection)

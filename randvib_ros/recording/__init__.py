@@ -9,6 +9,7 @@ The node (`randvib_ros.node`) hands the writer the CDR bytes it sends; this pack
 serialises a message itself.
 
 Modules: `layout` (names, QoS strings, the `randvib` metadata record), `writer` (chunked,
-compressed, flushed on a time budget, split, fault-tolerant), `reader` (clean or crashed
-files, decoding with `mcap-ros2-support`, summaries), `replay` (original timing, rate).
+compressed, flushed on a time budget or per message, split, fault-tolerant), `reader` (clean
+or crashed files, decoding with `mcap-ros2-support`, summaries), `replay` (original timing,
+rate).
 """

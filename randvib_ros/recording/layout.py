@@ -37,6 +37,10 @@ METADATA_NAME = 'randvib'
 
 LOG_SUFFIX = '.mcap'
 
+FLUSH_MODES = ('chunk', 'message', 'fsync')
+"""When logged messages reach the OS: a chunk (1 MiB or 1 s) at a time, each message's chunk
+at once, or that and forced to the storage device (`randvib_ros.recording.writer`)."""
+
 _UNSPECIFIED = {'sec': 0, 'nsec': 0}
 
 

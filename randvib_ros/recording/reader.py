@@ -3,10 +3,12 @@ Read randvib logs: cleanly closed files through their index, crashed ones by a l
 
 A file closed cleanly has a summary and is read with `mcap`'s `SeekingReader` in log-time
 order. A file without one (the writer was killed, or the disk filled) is scanned record by
-record up to its last complete record: every message of every complete chunk comes back,
-the unfinished tail is ignored. Python's `make_reader(...).iter_messages()` alone raises on
-such a file (it looks for the footer first); the MCAP CLI, Foxglove and rosbag2 fall back
-to a scan as this module does.
+record up to its last complete record: every message of every complete chunk comes back
+(one chunk per message in the 'message' and 'fsync' flush modes), and so does every complete
+message record outside chunks (as writers without chunking leave them); the unfinished tail
+is ignored. Python's `make_reader(...).iter_messages()` alone raises on such a file (it
+looks for the footer first); the MCAP CLI, Foxglove and rosbag2 fall back to a scan as this
+module does.
 
 Decoding uses `mcap-ros2-support`'s CDR decoder. Its bundled .msg parser (a copy of an old
 rosidl_adapter) refuses type names ending in `_Event`, so `decoder_factory()` hands it the

@@ -1,12 +1,18 @@
 """
-The log writer: chunked, compressed MCAP files in rosbag2's layout, flushed on a time budget.
+The log writer: chunked, compressed MCAP files in rosbag2's layout, flushed per chunk or call.
 
-Durability: every finished chunk goes to the operating system at once (the file is written
-unbuffered), and a chunk is finished when it holds `chunk_size` bytes or when its oldest
-message is `flush_period_s` old. So a process killed with SIGKILL loses at most the chunk in
-progress (at most `flush_period_s` of messages); the file then has no summary, and
-`randvib_ros.recording.reader` reads every earlier message by a linear scan. `close()`
-writes the summary (statistics, schemas, channels, chunk and metadata indexes).
+Durability (`flush_mode`): every finished chunk goes to the operating system at once (the file
+is written unbuffered, with `os.write`). In 'chunk' mode a chunk is finished when it holds
+`chunk_size` bytes or when its oldest message is `flush_period_s` old, so a process killed
+with SIGKILL loses at most the chunk in progress (at most `flush_period_s` of messages). In
+'message' mode each `write` call (with `flush`) finishes its chunk before it returns: the
+messages of that call, and of the calls before it with `flush` false, form one chunk, so
+a SIGKILL loses nothing written. 'fsync' is 'message' plus `os.fsync` of the file after each
+chunk and metadata record, and of the folder after a file is created: what a power loss or
+an operating-system crash needs, at the device's cost (milliseconds per chunk). Files stay
+chunked and indexed in every mode, as every MCAP reader expects; a killed file has no
+summary, and `randvib_ros.recording.reader` reads every earlier message by a linear scan.
+`close()` writes the summary (statistics, schemas, channels, chunk and metadata indexes).
 
 Splitting: with `max_bytes` or `max_duration_s`, the log is a series of numbered files
 (rosbag2's `--max-bag-size` and `--max-bag-duration`); each file is complete in itself
@@ -30,6 +36,7 @@ from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, IndexType, Writer
 
 from randvib_ros import __version__
 from randvib_ros.recording.layout import (
+    FLUSH_MODES,
     LOG_SUFFIX,
     MESSAGE_ENCODING,
     PROFILE,
@@ -79,6 +86,10 @@ class _Sink:
     def flush(self) -> None:
         """Nothing to do: writes are not buffered here."""
 
+    def sync(self) -> None:
+        """Force what was written to the storage device (`os.fsync`)."""
+        os.fsync(self._fd)
+
     def close(self) -> None:
         if self._fd >= 0:
             fd, self._fd = self._fd, -1
@@ -94,6 +105,31 @@ class FileStats:
     start_ns: int | None = None
     end_ns: int = 0
     topic_counts: dict[str, int] = field(default_factory=dict)
+
+
+def _check_flush_mode(mode: str) -> None:
+    if mode not in FLUSH_MODES:
+        raise ValueError(f'flush_mode must be one of {", ".join(FLUSH_MODES)}, got {mode!r}')
+
+
+def _sync_folder(folder: Path) -> None:
+    """Force a folder's entries (a new file's name) to the storage device."""
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _make_folders(folder: Path) -> list[Path]:
+    """Create `folder` and its missing parents; the folders whose entries this changes."""
+    changed = [folder]
+    probe = folder
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+        changed.append(probe)
+    folder.mkdir(parents=True, exist_ok=True)
+    return changed
 
 
 def log_file_path(path: str | os.PathLike, index: int, split: bool) -> Path:
@@ -129,6 +165,8 @@ class LogWriter:
         Uncompressed chunk size [B].
     flush_period_s : float
         Longest time a message stays in an unfinished chunk [s].
+    flush_mode : str
+        'chunk', 'message' or 'fsync' (`FLUSH_MODES`; see the module docstring).
     compression : str
         'zstd', 'lz4' or 'none'.
     clock : callable
@@ -143,10 +181,11 @@ class LogWriter:
 
     def __init__(self, path, topics=(), *, max_bytes: int = 0, max_duration_s: float = 0.0,
                  chunk_size: int = CHUNK_SIZE, flush_period_s: float = FLUSH_PERIOD_S,
-                 compression: str = 'zstd', clock=time.monotonic):
+                 flush_mode: str = 'chunk', compression: str = 'zstd', clock=time.monotonic):
         if compression not in COMPRESSIONS:
             raise ValueError(f'compression must be one of {", ".join(COMPRESSIONS)}, '
                              f'got {compression!r}')
+        _check_flush_mode(flush_mode)
         if max_bytes < 0 or max_duration_s < 0:
             raise ValueError(f'max_bytes and max_duration_s must be >= 0, got {max_bytes} '
                              f'and {max_duration_s}')
@@ -157,6 +196,7 @@ class LogWriter:
         self.split = bool(self.max_bytes or self.max_duration_ns)
         self.chunk_size = int(chunk_size)
         self.flush_period_s = float(flush_period_s)
+        self.flush_mode = flush_mode
         self._compression = COMPRESSIONS[compression]
         self._clock = clock
         self._lock = threading.RLock()
@@ -202,6 +242,7 @@ class LogWriter:
             self._check_open()
             self._metadata[name] = dict(data)
             self._guard(self._writer.add_metadata, name, dict(data))
+            self._guard(self._sync)
 
     def write(self, topic: str, data: bytes, log_time_ns: int,
               publish_time_ns: int | None = None, sequence: int = 0, *,
@@ -211,7 +252,8 @@ class LogWriter:
 
         `log_time_ns` is the time it was logged, `publish_time_ns` the time it was sent
         (default: the same) [ns since the epoch]. With `flush` false a full or due chunk
-        is left for the next `tick` (whose thread then compresses and writes it).
+        is left for the next `tick` or write (whose thread then compresses and writes it);
+        in 'message' and 'fsync' modes a chunk is due as soon as it holds a message.
         """
         publish = log_time_ns if publish_time_ns is None else publish_time_ns
         with self._lock:
@@ -240,8 +282,16 @@ class LogWriter:
                 return None
             return max(0.0, self._chunk_started + self.flush_period_s - self._clock())
 
+    def set_flush_mode(self, mode: str) -> None:
+        """Flush later messages as `mode` says (`FLUSH_MODES`), in the same file."""
+        _check_flush_mode(mode)
+        with self._lock:
+            self._check_open()
+            self.flush_mode = mode
+            self._maybe_flush()          # a message waiting in a chunk is due at once now
+
     def flush(self) -> None:
-        """Finish the chunk in progress and hand it to the operating system."""
+        """Finish the chunk in progress and hand it to the OS (and the device, 'fsync')."""
         with self._lock:
             self._check_open()
             self._guard(self._flush)
@@ -291,10 +341,15 @@ class LogWriter:
             where = self._files[-1].path if self._files else self.path
             raise RecordingError(f'cannot write log {where}: {exc}') from exc
 
+    def _sync(self) -> None:
+        """In 'fsync' mode, force what the file holds to the storage device."""
+        if self.flush_mode == 'fsync':
+            self._sink.sync()
+
     def _open_next(self) -> None:
         index = len(self._files)
         path = log_file_path(self.path, index, self.split or self.folder_mode)
-        path.parent.mkdir(parents=True, exist_ok=True)
+        changed_folders = _make_folders(path.parent)
         self._sink = _Sink(path)
         self._files.append(FileStats(path))
         self._writer = Writer(self._sink, chunk_size=1 << 62, compression=self._compression,
@@ -311,6 +366,10 @@ class LogWriter:
             self._add(topic, data, log_time, publish, 0)
         if self.folder_mode:
             self._write_bag_metadata()
+        if self.flush_mode == 'fsync':   # the header and the file's name, before any chunk
+            self._sink.sync()
+            for folder in changed_folders:
+                _sync_folder(folder)
 
     def _register(self, topic: Topic) -> None:
         schema_id = self._writer.register_schema(topic.type_name, SCHEMA_ENCODING,
@@ -341,17 +400,19 @@ class LogWriter:
     def _maybe_flush(self) -> None:
         if self._chunk_started is None:
             return
-        if (self._pending_bytes >= self.chunk_size
+        if (self.flush_mode != 'chunk' or self._pending_bytes >= self.chunk_size
                 or self._clock() - self._chunk_started >= self.flush_period_s):
             self._guard(self._flush)
 
     def _flush(self) -> None:
         self._writer.flush()
+        self._sync()
         self._pending_bytes = 0
         self._chunk_started = None
 
     def _finish_file(self) -> None:
         self._writer.finish()
+        self._sync()
         self._sink.close()
         self._pending_bytes = 0
         self._chunk_started = None
@@ -396,5 +457,11 @@ class LogWriter:
         }
         text = yaml.safe_dump({'rosbag2_bagfile_information': info}, sort_keys=False)
         temporary = self.path / 'metadata.yaml.tmp'
-        temporary.write_text(text)
+        with open(temporary, 'w') as handle:
+            handle.write(text)
+            if self.flush_mode == 'fsync':
+                handle.flush()
+                os.fsync(handle.fileno())
         temporary.replace(self.path / 'metadata.yaml')
+        if self.flush_mode == 'fsync':
+            _sync_folder(self.path)
