@@ -400,10 +400,12 @@ def test_split_by_duration_into_a_rosbag2_folder(tmp_path, topics, messages, flu
     assert len(list(LogReader(folder).messages())) == 10
 
 
-def test_an_unforeseen_recording_fault_stops_only_the_recording(tmp_path, topics, messages):
+@pytest.mark.parametrize('flush', ['chunk', 'message'])
+def test_an_unforeseen_recording_fault_stops_only_the_recording(tmp_path, topics, messages,
+                                                                flush):
     reports = []
     recorder = NodeRecorder(reports.append, EvaluateComponent, EVENTS)
-    recorder.start(RecordingConfig(str(tmp_path / 'run.mcap')), topics)
+    recorder.start(RecordingConfig(str(tmp_path / 'run.mcap'), flush=flush), topics)
     info = messages[0][1]
     recorder.message(INFO, info, T0)
     recorder.drain()                                   # as the executor does after a reply
