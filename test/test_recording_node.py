@@ -335,7 +335,7 @@ def test_sigkill_loses_no_answered_call_when_each_message_is_flushed(
         info = client.latest(ModelInfo, '/each/randvib/model_info')
         if switch_at_run_time:
             answered.append(client.call(**dict(CALLS[0], hard_mounted_frequency=49.0)))
-            set_parameter(client, '/each/randvib', 'log_flush', flush)
+            set_parameter(client, 'log_flush', flush)
         handle = client.send_goal(**SWEEP)
         sweep = client.wait(handle.get_result_async()).result.result
         for k in range(30):
