@@ -64,12 +64,22 @@ def _child(step: str, folder: str, dof: int) -> dict:
         out = {'modes': model.mode_count, 'f1_hz': float(model.frequencies_hz[0]),
                'f50_hz': float(model.frequencies_hz[-1]),
                'method': model.provenance.get('method'),
-               'captured': (model.provenance.get('completeness') or {}).get('fraction'),
+               'captured': _captured(model.provenance.get('completeness')),
                'import_seconds': imported - start}
         start = imported
     out['seconds'] = time.perf_counter() - start
     out['peak_rss_gib'] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 / GIB
     return out
+
+
+def _captured(completeness: dict | None) -> list | None:
+    """Captured fraction of the reachable mass per axis [-] (None for an axis not there)."""
+    if not completeness:
+        return None
+    from randvib_ros.core.extraction import Completeness
+
+    return [None if math.isnan(v) else float(v)
+            for v in Completeness.from_dict(completeness).fraction]
 
 
 def _run(step: str, folder: str, dof: int, cache: str, limit_gib: float) -> dict:

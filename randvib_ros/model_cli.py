@@ -12,12 +12,11 @@ after a '?'.
 from __future__ import annotations
 
 import json
-import math
 
 import numpy as np
 
 from randvib_ros.core.errors import InputError
-from randvib_ros.core.extraction import completeness_of
+from randvib_ros.core.extraction import Completeness, completeness_of
 from randvib_ros.core.units import DIRECTIONS
 from randvib_ros.io import modal_file
 from randvib_ros.io.models import load_model
@@ -69,8 +68,8 @@ def _load(args):
 def run_export(args) -> int:
     """Write the model of `args.source` as a native modal file."""
     model = _load(args)
-    completeness = model.provenance.get('completeness') or completeness_of(model).to_dict()
-    digest = modal_file.write_modal_file(model, args.output, completeness=completeness,
+    digest = modal_file.write_modal_file(model, args.output,
+                                         completeness=_completeness(model).to_dict(),
                                          provenance={'exported_from': args.source})
     output = args.output if args.output.endswith(modal_file.SUFFIX) else (
         args.output + modal_file.SUFFIX)
@@ -83,10 +82,15 @@ def run_export(args) -> int:
     return 0
 
 
+def _completeness(model) -> Completeness:
+    """The completeness an extraction recorded, or that of the modes (reachable = total)."""
+    stored = model.provenance.get('completeness')
+    return Completeness.from_dict(stored) if stored else completeness_of(model)
+
+
 def info_dict(model) -> dict:
     """The `randvib model info --json` object: summary, provenance and Table 1."""
     table = modes_to_dict(model)
-    completeness = model.provenance.get('completeness') or completeness_of(model).to_dict()
     return {
         **table,
         'mode_count': model.mode_count,
@@ -99,7 +103,7 @@ def info_dict(model) -> dict:
         'damping_ratio': (None if model.damping_ratio is None
                           else [float(v) for v in model.damping_ratio]),
         'source_units': model.provenance.get('source_units'),
-        'completeness': completeness,
+        'completeness': _completeness(model).to_dict(),
         'provenance': {k: v for k, v in model.provenance.items()
                        if k not in ('source_units', 'completeness')},
     }
@@ -127,11 +131,8 @@ def run_info(args) -> int:
         cutoff = prov.get('cutoff_hz')
         extra = '' if cutoff is None else f', cutoff {cutoff:g} Hz'
         print(f'  method: {prov["method"]}{extra}')
-    fraction = data['completeness'].get('fraction') or []
-    shown = [f'{DIRECTIONS[a]} {100 * f:.1f} %' for a, f in enumerate(fraction)
-             if f is not None and math.isfinite(f) and a in model.axes]
-    if shown:
-        print('  effective mass captured: ' + ', '.join(shown))
+    for line in _completeness(model).summary().splitlines():
+        print(f'  {line}')
     if model.damping_ratio is not None:
         print(f'  damping ratios: {np.min(model.damping_ratio):.3g} to '
               f'{np.max(model.damping_ratio):.3g}')

@@ -26,7 +26,8 @@ def test_export_op2_then_info_and_evaluate_from_the_file(tmp_path, capsys):
     assert info['source_units']['system'] == 'MN-MM'
     assert info['provenance']['exported_from'] == SHARED_OP2
     assert info['modes'][2]['effective_mass_kg']['x'] == pytest.approx(5.0563027, rel=1e-7)
-    assert info['completeness']['fraction'][0] == pytest.approx(5.0563027 / 5.0766517, rel=1e-6)
+    assert info['completeness']['captured_percent'][0] == pytest.approx(
+        100 * 5.0563027 / 5.0766517, rel=1e-6)
     direct = _json(capsys, ['evaluate', '--model', SHARED_OP2, '--node', '3', '--direction',
                             'x', '--fc', '900', '--mass', '0.5', '--psd', 'gevs-qual', '--json'])
     from_file = _json(capsys, ['evaluate', '--model', str(out), '--node', '3', '--direction',
@@ -41,7 +42,10 @@ def test_info_prints_table_1_of_an_fe_folder(tmp_path, capsys):
     assert main(['model', 'info', str(tmp_path / 'fe')]) == 0
     text = capsys.readouterr().out
     assert 'source units: N-M' in text and 'method: dense eigh, cutoff 750 Hz' in text
-    assert 'effective mass captured: x 98.1 %, y 99.8 %' in text
+    # Percentages of the total mass, as the table's: 4.6 of 71.5 kg sit on the supports.
+    assert ('effective mass of the modes (the sums of the table): x 91.8 %, y 93.4 % of the '
+            'total mass\n  the most fixed-base modes can carry (the mass on free DOFs): '
+            'x 93.6 %, y 93.6 %\n') in text
     assert '   3          144.46       77.39        0.63' in text
 
 

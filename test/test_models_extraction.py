@@ -65,7 +65,8 @@ def test_cutoff_and_mode_count_whichever_first(truss_fe):
 
 
 def test_low_completeness_warns(truss_fe):
-    with pytest.warns(CompletenessWarning, match=r'2 modes up to 100 Hz .* x 3\.0 %'):
+    with pytest.warns(CompletenessWarning, match=r'2 modes up to 100 Hz .* x 2\.8 % of the total '
+                      r'mass where they could carry 93\.6 % \(less than 90 % of it\)'):
         result = extract_modes(truss_fe, max_frequency_hz=100.0)
     assert result.completeness.low_axes == (0,)           # y: 90.5 % of the reachable mass
 

@@ -167,7 +167,8 @@ def test_damaged_cache_is_rebuilt_with_a_warning(tmp_path):
 
 def test_nodes_option_keeps_only_those_rows(tmp_path, builtin):
     fe_files.write_fe_model(load_fe_model(DEFAULT_MODEL), tmp_path / 'fe', 'npz')
-    with pytest.warns(UserWarning, match=r'5 modes up to 750 Hz carry too little .* x 85.9 %'):
+    with pytest.warns(UserWarning, match=r'5 modes up to 750 Hz carry too little .* '
+                      r'x 80\.3 % of the total mass'):
         model = load_model(str(tmp_path / 'fe') + '?nodes=8,11&max_modes=5&cache=0')
     assert sorted(set(model.dof_node_ids.tolist())) == [8, 11]
     assert model.mode_count == 5

@@ -66,12 +66,19 @@ class Completeness:
     """
     How much of the structure's mass the extracted modes carry, per translation axis.
 
+    One definition throughout the package: an effective mass in percent is a percentage of
+    the structure's total (rigid-body) mass, the mass on grounded DOFs included, as in the
+    paper's Table 1 and NASTRAN's MEFFMASS fractions. Fixed-base modes cannot carry the mass
+    on grounded DOFs, so with every mode the percentages sum to the share of the mass on free
+    DOFs (`reachable_mass`), not to 100 %; extraction is complete enough when the modes carry
+    at least `threshold` of that share.
+
     Attributes
     ----------
     captured : (3,) float
         Sum of the effective masses of the extracted modes along x, y, z [kg].
     rigid_body_mass : (3,) float
-        Mass moved by a unit base translation, supports included [kg].
+        Mass moved by a unit base translation, supports included [kg]: the total mass.
     reachable_mass : (3,) float
         The most that all fixed-base modes together can carry [kg]: the rigid-body mass less
         what sits on grounded DOFs. Exact for a diagonal (lumped) free-free mass matrix;
@@ -86,6 +93,14 @@ class Completeness:
     reachable_mass: np.ndarray
     threshold: float = COMPLETENESS_THRESHOLD
 
+    @classmethod
+    def from_dict(cls, stored: dict) -> Completeness:
+        """The completeness `to_dict` wrote (as a modal file keeps it)."""
+        return cls(captured=_axes(stored['captured_kg']),
+                   rigid_body_mass=_axes(stored['rigid_body_mass_kg']),
+                   reachable_mass=_axes(stored['reachable_mass_kg']),
+                   threshold=float(stored.get('threshold', COMPLETENESS_THRESHOLD)))
+
     @property
     def fraction(self) -> np.ndarray:
         """Captured / reachable mass per axis [-] (NaN for an axis the model lacks)."""
@@ -95,10 +110,17 @@ class Completeness:
 
     @property
     def fraction_of_total(self) -> np.ndarray:
-        """Captured / rigid-body mass per axis [-] (NASTRAN's EFMFACS sums)."""
+        """Captured / rigid-body mass per axis [-]: the sum of the modes' effective masses."""
+        return self._of_total(self.captured)
+
+    @property
+    def reachable_fraction_of_total(self) -> np.ndarray:
+        """Reachable / rigid-body mass per axis [-]: the mass on free DOFs."""
+        return self._of_total(self.reachable_mass)
+
+    def _of_total(self, mass: np.ndarray) -> np.ndarray:
         with np.errstate(invalid='ignore', divide='ignore'):
-            return np.where(self.rigid_body_mass > 0, self.captured / self.rigid_body_mass,
-                            np.nan)
+            return np.where(self.rigid_body_mass > 0, mass / self.rigid_body_mass, np.nan)
 
     @property
     def low_axes(self) -> tuple[int, ...]:
@@ -108,20 +130,36 @@ class Completeness:
                      if np.isfinite(frac[a]) and frac[a] < self.threshold)
 
     def summary(self) -> str:
-        """One line: the captured percentage per axis."""
-        parts = [f'{DIRECTIONS[a]} {100 * self.fraction[a]:.1f} %' for a in range(3)
-                 if np.isfinite(self.fraction[a])]
-        return 'effective mass captured (of the reachable mass): ' + ', '.join(parts)
+        """Two lines: the modes' effective mass and the most modes can carry, % of total."""
+        return (f'effective mass of the modes (the sums of the table): '
+                f'{_percents(self.fraction_of_total)} of the total mass\n'
+                f'the most fixed-base modes can carry (the mass on free DOFs): '
+                f'{_percents(self.reachable_fraction_of_total)}')
 
     def to_dict(self) -> dict:
-        """JSON-ready form (masses [kg], fractions [-])."""
+        """JSON-ready form: masses [kg], percentages of the total mass [%], threshold [-]."""
         return {
             'captured_kg': [float(v) for v in self.captured],
             'rigid_body_mass_kg': [float(v) for v in self.rigid_body_mass],
             'reachable_mass_kg': [float(v) for v in self.reachable_mass],
-            'fraction': [None if not np.isfinite(v) else float(v) for v in self.fraction],
+            'captured_percent': _json_percents(self.fraction_of_total),
+            'reachable_percent': _json_percents(self.reachable_fraction_of_total),
             'threshold': float(self.threshold),
         }
+
+
+def _axes(values) -> np.ndarray:
+    return np.array([np.nan if v is None else v for v in values], dtype=float)
+
+
+def _percents(fractions: np.ndarray) -> str:
+    """'x 70.5 %, y 73.1 %' for the axes with a finite fraction (those the model has)."""
+    return ', '.join(f'{DIRECTIONS[a]} {100 * f:.1f} %' for a, f in enumerate(fractions)
+                     if np.isfinite(f))
+
+
+def _json_percents(fractions: np.ndarray) -> list:
+    return [None if not np.isfinite(v) else float(100 * v) for v in fractions]
 
 
 @dataclass(frozen=True)
@@ -345,11 +383,13 @@ def warn_if_incomplete(completeness: Completeness, mode_count: int,
         return
     reach = (f'up to {max_frequency_hz:g} Hz' if math.isfinite(max_frequency_hz)
              else 'extracted')
-    text = ', '.join(f'{DIRECTIONS[a]} {100 * completeness.fraction[a]:.1f} %' for a in low)
+    text = ', '.join(
+        f'{DIRECTIONS[a]} {100 * completeness.fraction_of_total[a]:.1f} % of the total mass '
+        f'where they could carry {100 * completeness.reachable_fraction_of_total[a]:.1f} %'
+        for a in low)
     warnings.warn(f'the {mode_count} modes {reach} carry too little effective mass: {text} '
-                  f'of the reachable mass (threshold {100 * completeness.threshold:.0f} %); '
-                  'raise the cutoff frequency or the mode count', CompletenessWarning,
-                  stacklevel=3)
+                  f'(less than {100 * completeness.threshold:.0f} % of it); raise the cutoff '
+                  'frequency or the mode count', CompletenessWarning, stacklevel=3)
 
 
 def _dense_modes(k_ii: np.ndarray, m_ii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -206,11 +206,8 @@ def _load_fe_modes(path: str, source: str, options: dict) -> ModalModel:
         else:
             stored = model.provenance.get('completeness')
             if stored:
-                warn_if_incomplete(Completeness(
-                    captured=_array(stored['captured_kg']),
-                    rigid_body_mass=_array(stored['rigid_body_mass_kg']),
-                    reachable_mass=_array(stored['reachable_mass_kg']),
-                    threshold=stored['threshold']), model.mode_count, options['cutoff_hz'])
+                warn_if_incomplete(Completeness.from_dict(stored), model.mode_count,
+                                   options['cutoff_hz'])
             return model
     model, provenance = extract_fe_model(path, source, options)
     try:
@@ -276,10 +273,6 @@ def _jsonable(options: dict) -> dict:
     return {k: (list(v) if isinstance(v, tuple) else
                 ('inf' if isinstance(v, float) and math.isinf(v) else v))
             for k, v in sorted(options.items())}
-
-
-def _array(values):
-    return np.array([np.nan if v is None else v for v in values], dtype=float)
 
 
 def _builtin_name(source: str) -> str:
