@@ -16,6 +16,7 @@ setup(
         (f'share/{package_name}', ['package.xml']),
         (f'share/{package_name}/config', glob('config/*.yaml')),
         (f'share/{package_name}/launch', glob('launch/*.yaml')),
+        (f'share/{package_name}/examples/bracket_fe', glob('examples/bracket_fe/*')),
     ],
     install_requires=['numpy>=2.0', 'scipy>=1.13', 'numba>=0.61', 'matplotlib>=3.9'],
     python_requires='>=3.11',

@@ -26,6 +26,7 @@ from randvib_ros.core.modal import parse_mode_spec
 from randvib_ros.core.sweep import sweep_component
 from randvib_ros.core.units import DIRECTIONS, STANDARD_GRAVITY
 from randvib_ros.io.models import DEFAULT_MODEL, cutoff_for_psd, load_model
+from randvib_ros.io.progress import QUIET_HELP, ProgressBar
 from randvib_ros.io.psd_files import DEFAULT_PSD, resolve_psd
 from randvib_ros.io.report import (
     curve_to_dict,
@@ -37,6 +38,7 @@ from randvib_ros.io.report import (
     sweep_to_dict,
     tuning_to_dict,
 )
+from randvib_ros.node.commands import EXIT_INTERRUPTED
 
 DEFAULT_ENVELOPE_MU = '1e-6,1e-5,1e-4,1e-3,3e-3,1e-2,3e-2,0.1'
 
@@ -123,6 +125,10 @@ def _add_mass_options(parser, many: bool, default_mu: str | None = None):
                       + (f' (default {default_mu})' if default_mu else ''))
 
 
+def _add_quiet(parser):
+    parser.add_argument('-q', '--quiet', action='store_true', help=QUIET_HELP)
+
+
 def _add_fc_bounds(parser):
     parser.add_argument('--fc-min', type=float, help='lowest f_c searched [Hz] (default: band)')
     parser.add_argument('--fc-max', type=float, help='highest f_c searched [Hz] (default: band)')
@@ -157,6 +163,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument('--fc', required=True, help="hard-mounted frequencies [Hz]: 'a,b,c' or "
                        "'START:STOP:N' log-spaced")
     _add_mass_options(sweep, many=True)
+    _add_quiet(sweep)
     sweep.set_defaults(func=run_sweep)
 
     envelope = sub.add_parser('envelope', help='mass-acceleration curve: the largest sigma '
@@ -166,6 +173,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_mass_options(envelope, many=True, default_mu=DEFAULT_ENVELOPE_MU)
     _add_fc_bounds(envelope)
     envelope.add_argument('--csv', metavar='FILE.csv', help='write the curve as CSV')
+    _add_quiet(envelope)
     envelope.set_defaults(func=run_envelope)
 
     rank = sub.add_parser('rank', help='every free node and direction by its envelope')
@@ -173,6 +181,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_placement_options(rank, node_required=False)
     _add_mass_options(rank, many=False)
     _add_fc_bounds(rank)
+    _add_quiet(rank)
     rank.set_defaults(func=run_rank)
 
     tune = sub.add_parser('tune', help='f_c ranges to avoid and the best connection stiffness')
@@ -221,26 +230,6 @@ def _fc_bounds(args, psd) -> tuple[float, float] | None:
         return None
     f_lo, f_hi = psd.band_hz
     return (args.fc_min or f_lo, args.fc_max or f_hi)
-
-
-class ProgressBar:
-    """A progress bar on stderr when it is a terminal; silent otherwise."""
-
-    def __init__(self, label: str, stream=None):
-        self.stream = stream or sys.stderr
-        self.label = label
-        self.enabled = self.stream.isatty()
-
-    def __call__(self, done: int, total: int) -> bool:
-        """Show `done` of `total`; never cancels."""
-        if self.enabled:
-            filled = int(30 * done / max(total, 1))
-            self.stream.write(f'\r{self.label} [{"#" * filled}{"." * (30 - filled)}] '
-                              f'{done}/{total}')
-            if done >= total:
-                self.stream.write('\n')
-            self.stream.flush()
-        return True
 
 
 def _model_and_psd(args):
@@ -318,8 +307,9 @@ def run_sweep(args) -> int:
     """Sweep f_c x mu and print sigma and the envelope."""
     model, psd = _model_and_psd(args)
     fc = parse_float_list(args.fc, 'fc')
-    grid = sweep_component(model, psd, fc_hz=fc, progress=ProgressBar('sweep'),
-                           **_many_masses(args), **_request(args))
+    with ProgressBar('sweep', quiet=args.quiet) as bar:
+        grid = sweep_component(model, psd, fc_hz=fc, progress=bar, **_many_masses(args),
+                               **_request(args))
     data = sweep_to_dict(grid)
     title = f'node {args.node} {args.direction} ({grid.method} method)'
     if _emit(args, data, lambda plots: plots.plot_sweep(grid, title, args.plot)):
@@ -336,9 +326,9 @@ def run_sweep(args) -> int:
 def run_envelope(args) -> int:
     """The mass-acceleration curve of a placement."""
     model, psd = _model_and_psd(args)
-    curve = mass_acceleration_curve(model, psd, fc_bounds_hz=_fc_bounds(args, psd),
-                                    progress=ProgressBar('envelope'), **_many_masses(args),
-                                    **_request(args))
+    with ProgressBar('envelope', quiet=args.quiet) as bar:
+        curve = mass_acceleration_curve(model, psd, fc_bounds_hz=_fc_bounds(args, psd),
+                                        progress=bar, **_many_masses(args), **_request(args))
     data = curve_to_dict(curve)
     if args.csv:
         with open(args.csv, 'w') as handle:
@@ -364,9 +354,10 @@ def run_rank(args) -> int:
     """Every free node and direction by its envelope for one component mass."""
     model, psd = _model_and_psd(args)
     masses = _single_mass(args)
-    rows = rank_mountings(model, psd, excitation=args.excitation or None,
-                          fc_bounds_hz=_fc_bounds(args, psd), progress=ProgressBar('rank'),
-                          **masses, **_options(args))
+    with ProgressBar('rank', quiet=args.quiet) as bar:
+        rows = rank_mountings(model, psd, excitation=args.excitation or None,
+                              fc_bounds_hz=_fc_bounds(args, psd), progress=bar, **masses,
+                              **_options(args))
     data = rank_to_dict(rows)
     if _emit(args, data, lambda plots: plots.plot_rank(rows, args.plot)):
         return 0
@@ -478,6 +469,10 @@ def main(argv=None) -> int:
     except RandvibError as exc:
         print(f'randvib: error: {exc}', file=sys.stderr)
         return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        # Ctrl-C in a command that does not handle it itself (the ROS tools do): no traceback.
+        print('randvib: interrupted', file=sys.stderr)
+        return EXIT_INTERRUPTED
     except BrokenPipeError:
         # The output went into a command that stopped reading (`| head`): not an error.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

@@ -2,9 +2,9 @@
 The paper's published numbers and the comparison of this package against them.
 
 Source: "Evaluation of Flight Equipment Acceleration Caused by Random Vibration Loads"
-(the project's spec/paper.txt), Sec. III: Table 1 (modes of the truss), Table 2 (cases),
+(Ferrari et al.), Sec. III: Table 1 (modes of the truss), Table 2 (cases),
 Tables 3 and 4 (sigma_delta [g] by NASTRAN and by the paper's own program), and Sec. III.B
-(case A's light-component asymptote). Errata as in spec/reference-truss.md: cases B and E
+(case A's light-component asymptote). Errata as in docs/reference-truss.md: cases B and E
 use modes 1-5, and case B at 191.6 Hz, mu = 0.01 is a misprint (11.60 / 11.62 g).
 """
 

@@ -187,14 +187,16 @@ class Process:
     """
     A subprocess (a node, a launcher, a tool) with its output captured to a file.
 
-    One that a failed test left running is killed, by its PID, when the test session ends.
+    `env` adds to (or overrides) the test's environment. One that a failed test left
+    running is killed, by its PID, when the test session ends.
     """
 
-    def __init__(self, command: list[str], log_path: Path):
+    def __init__(self, command: list[str], log_path: Path, env: dict | None = None):
         self.log_path = log_path
         self._log = open(log_path, 'w')
         self.popen = subprocess.Popen(command, stdout=self._log, stderr=subprocess.STDOUT,
-                                      stdin=subprocess.DEVNULL, env=child_env(), cwd=ROOT)
+                                      stdin=subprocess.DEVNULL, env={**child_env(), **(env or {})},
+                                      cwd=ROOT)
         _STARTED.append(self.popen)
 
     @property

@@ -92,46 +92,6 @@ def test_validate_passes():
     assert result.stdout.strip().endswith('all checks pass')
 
 
-@pytest.mark.parametrize('command, label, total', [
-    (['sweep', '--node', '8', '--fc', '20:500:40', '--mu', '0.001,0.01'], 'sweep', 80),
-    (['envelope', '--node', '8', '--mu', '0.001,0.01'], 'envelope', None),
-    (['rank', '--mu', '0.01'], 'rank', 24),
-])
-def test_long_commands_show_a_progress_bar_on_a_terminal(command, label, total):
-    import os
-    import pty
-
-    leader, follower = pty.openpty()
-    try:
-        result = subprocess.run([*RANDVIB, *command], stdout=subprocess.PIPE,
-                                stderr=follower, timeout=120)
-        os.close(follower)
-        follower = None
-        shown = b''
-        while chunk := _read(leader):
-            shown += chunk
-    finally:
-        if follower is not None:
-            os.close(follower)
-        os.close(leader)
-    assert result.returncode == 0
-    last = [line for line in shown.decode().replace('\r', '\n').split('\n') if line][-1]
-    done, of = last.rsplit(' ', 1)[1].split('/')
-    assert last.startswith(f'{label} [{"#" * 30}]') and done == of
-    assert total is None or int(of) == total
-    # Not a terminal: no bar.
-    assert run(*command).stderr == ''
-
-
-def _read(fd) -> bytes:
-    import os
-
-    try:
-        return os.read(fd, 4096)
-    except OSError:                                   # EIO once the follower side is closed
-        return b''
-
-
 def test_validate_json():
     data = json.loads(run('validate', '--json').stdout)
     assert data['ok'] is True

@@ -20,11 +20,25 @@ def node(**fields):
     return {'node': {'pkg': 'randvib_ros', 'exec': 'randvib_node', **fields}}
 
 
-def test_example_launch_file():
-    nodes = load_launch(str(ROOT / 'launch' / 'two_trusses.yaml'))
-    assert [n.full_name for n in nodes] == ['/truss_a/randvib', '/truss_b/randvib']
-    assert nodes[0].params == [{'psd': 'paper', 'damping_ratio': 0.05}]
-    assert nodes[1].params == [{'psd': 'gevs-qual', 'modes': 'auto'}]
+def test_example_launch_file_runs_two_structures():
+    nodes = load_launch(str(ROOT / 'launch' / 'truss_and_bracket.yaml'))
+    assert [n.full_name for n in nodes] == ['/truss/randvib', '/bracket/randvib']
+    assert nodes[0].params == [{'model': 'builtin:paper_truss', 'psd': 'paper',
+                                'damping_ratio': 0.05}]
+    bracket = nodes[1].params[0]
+    assert bracket.pop('model').endswith(os.path.join('share', 'randvib_ros', 'examples',
+                                                      'bracket_fe'))
+    assert bracket == {'psd': 'gevs-qual', 'modes': 'auto'}
+
+
+def test_installed_example_matches_the_repository():
+    """The launch file's bracket is the package's installed copy of examples/bracket_fe."""
+    spec, = parse_launch({'launch': [node(param=[
+        {'name': 'model', 'value': '$(find-pkg-share randvib_ros)/examples/bracket_fe'}])]})
+    installed = spec.params[0]['model']
+    for name in ('model.json', 'dofs.csv', 'K.mtx', 'M.mtx'):
+        with open(os.path.join(installed, name), 'rb') as copy:
+            assert copy.read() == (ROOT / 'examples' / 'bracket_fe' / name).read_bytes()
 
 
 def test_params_keep_their_order_and_types(tmp_path):

@@ -1,36 +1,44 @@
 """`randvib ros ...` against two namespaced nodes started by `randvib ros launch`."""
 
-import io
 import json
 import signal
 import sys
-import time
 
 from action_msgs.msg import GoalStatus, GoalStatusArray
 import pytest
 from ros_support import ROOT, Client, Process, ros_context
 from ros_support import node_command as node_process_command
+from terminal import Terminal, frames, randvib_command
 import yaml
 
 from randvib_ros.cli import main
 from randvib_ros.core.analysis import evaluate_component
 from randvib_ros.core.sweep import sweep_component
 from randvib_ros.core.units import accel_to_g
+from randvib_ros.io.models import CACHE_ENV, cutoff_for_psd, load_model
 from randvib_ros.io.psd_files import resolve_psd
-from randvib_ros.node.convert import message_to_dict, response_from_load
-from randvib_ros.node.tools import ProgressBar
+from randvib_ros.node.convert import message_to_dict, model_hash, response_from_load
 
-LAUNCH_FILE = ROOT / 'launch' / 'two_trusses.yaml'
+LAUNCH_FILE = ROOT / 'launch' / 'truss_and_bracket.yaml'
+BRACKET = str(ROOT / 'examples' / 'bracket_fe')
+
+
+@pytest.fixture(scope='module')
+def bracket():
+    """The example FE folder solved as the bracket node solves it (GEVS: up to 3000 Hz)."""
+    return load_model(BRACKET + '?cache=0', default_cutoff_hz=cutoff_for_psd(
+        resolve_psd('gevs-qual')))
 
 
 @pytest.fixture(scope='module')
 def launched(tmp_path_factory):
-    """The example launch file's two nodes, /truss_a/randvib and /truss_b/randvib."""
-    log = tmp_path_factory.mktemp('launch') / 'launch.log'
+    """The example launch file's two nodes, /truss/randvib and /bracket/randvib."""
+    folder = tmp_path_factory.mktemp('launch')
     launcher = Process([sys.executable, '-m', 'randvib_ros.cli', 'ros', 'launch',
-                        str(LAUNCH_FILE)], log)
+                        str(LAUNCH_FILE)], folder / 'launch.log',
+                       env={CACHE_ENV: str(folder / 'cache')})
     with ros_context() as context:
-        clients = {ns: Client(context, target=f'/{ns}/randvib') for ns in ('truss_a', 'truss_b')}
+        clients = {ns: Client(context, target=f'/{ns}/randvib') for ns in ('truss', 'bracket')}
         try:
             for client in clients.values():
                 client.wait_ready()
@@ -40,7 +48,7 @@ def launched(tmp_path_factory):
                 client.close()
     assert launcher.stop(signal.SIGINT) == 0, launcher.output()
     output = launcher.output()
-    for label in ('truss_a/randvib', 'truss_b/randvib'):
+    for label in ('truss/randvib', 'bracket/randvib'):
         assert f'[{label}] exited with code 0' in output, output
     assert 'Traceback' not in output
 
@@ -51,20 +59,23 @@ def run(capsys, *argv):
     return status, captured.out, captured.err
 
 
-def test_two_namespaced_nodes_with_their_own_parameters(launched, truss):
+def test_two_structures_with_their_own_parameters(launched, truss, bracket):
     _, clients = launched
-    request = dict(node_id=8, direction='x', hard_mounted_frequency=144.4, mass_ratio=0.001)
-    core = dict(node_id=8, direction='x', hard_mounted_frequency_hz=144.4, mass_ratio=0.001)
-    a = clients['truss_a'].call(**request)
-    b = clients['truss_b'].call(**request)
-    assert a == response_from_load(evaluate_component(truss, resolve_psd('paper'), **core))
-    assert b == response_from_load(evaluate_component(truss, resolve_psd('gevs-qual'),
-                                                      modes='auto', **core))
-    assert a.sigma_g != b.sigma_g
+    a = clients['truss'].call(node_id=8, direction='x', hard_mounted_frequency=144.4,
+                              mass_ratio=0.001)
+    b = clients['bracket'].call(node_id=107, direction='y', hard_mounted_frequency=100.0,
+                                component_mass=0.05)
+    assert a == response_from_load(evaluate_component(
+        truss, resolve_psd('paper'), node_id=8, direction='x', hard_mounted_frequency_hz=144.4,
+        mass_ratio=0.001))
+    assert b == response_from_load(evaluate_component(
+        bracket, resolve_psd('gevs-qual'), modes='auto', node_id=107, direction='y',
+        hard_mounted_frequency_hz=100.0, component_mass=0.05))
+    assert b.modes_used.tolist() == [1, 3]            # modes: auto, on the bracket's 5
 
 
 def test_call_prints_yaml_equal_to_the_core(launched, capsys, truss):
-    status, out, err = run(capsys, 'ros', 'call', '--target', '/truss_a/randvib', '--node', '8',
+    status, out, err = run(capsys, 'ros', 'call', '--target', '/truss/randvib', '--node', '8',
                            '--direction', 'y', '--fc', '92', '--mass', '1.5', '--modes', '1-9')
     assert status == 0 and err == ''
     load = evaluate_component(truss, resolve_psd('paper'), node_id=8, direction='y',
@@ -74,16 +85,17 @@ def test_call_prints_yaml_equal_to_the_core(launched, capsys, truss):
 
 
 def test_call_json_without_arrays(launched, capsys):
-    status, out, _ = run(capsys, 'ros', 'call', '--target', '/truss_b/randvib', '--node', '8',
-                         '--fc', '144.4', '--mu', '0.01', '--json', '--no-arrays')
+    status, out, _ = run(capsys, 'ros', 'call', '--target', '/bracket/randvib', '--node',
+                         '107', '--direction', 'x', '--fc', '300', '--mu', '0.01', '--json',
+                         '--no-arrays')
     data = json.loads(out)
     assert status == 0 and data['success'] is True and data['sigma_g'] > 0
     assert 'frequency_hz' not in data and 'interface_psd' not in data
-    assert data['modes_used'] != list(range(1, 25))           # truss_b runs modes: auto
+    assert data['modes_used'] == [2, 3]       # modes: auto (mode 5, 2750 Hz, is out of band)
 
 
 def test_call_refused_exits_2_with_the_reason(launched, capsys):
-    status, out, err = run(capsys, 'ros', 'call', '--target', '/truss_a/randvib', '--node',
+    status, out, err = run(capsys, 'ros', 'call', '--target', '/truss/randvib', '--node',
                            '99', '--fc', '144.4', '--mu', '0.01')
     assert status == 2
     assert out == ''                                  # no zeroed response beside the reason
@@ -100,7 +112,7 @@ def test_call_without_a_node_exits_1(capsys):
 
 def test_sweep_prints_the_result_and_progress(launched, capsys, truss, tmp_path):
     plot = tmp_path / 'sweep.png'
-    status, out, err = run(capsys, 'ros', 'sweep', '--target', '/truss_a/randvib', '--node',
+    status, out, err = run(capsys, 'ros', 'sweep', '--target', '/truss/randvib', '--node',
                            '8', '--fc', '40:400:7', '--mu', '0.001,0.1', '--json', '--plot',
                            str(plot))
     assert status == 0
@@ -110,13 +122,24 @@ def test_sweep_prints_the_result_and_progress(launched, capsys, truss, tmp_path)
                            node_id=8, direction='x')
     assert data['sigma_g'] == accel_to_g(grid.sigma).ravel().tolist()
     assert data['envelope_fc_hz'] == grid.envelope_fc_hz.tolist()
-    lines = err.splitlines()                      # not a terminal: plain lines
-    assert lines[-1] == 'sweep: 100 % (14/14 points)'
-    assert all(line.startswith('sweep: ') for line in lines)
+    assert err == ''                              # stderr is not a terminal: no progress bar
+
+
+def test_sweep_draws_its_progress_bar_on_a_terminal(launched, tmp_path, truss):
+    terminal = Terminal(randvib_command('ros', 'sweep', '--target', '/truss/randvib', '--node',
+                                        '8', '--fc', '20:500:4000', '--mu', '0.001,0.01,0.1',
+                                        '--json'), tmp_path / 'out')
+    status, out = terminal.finish()
+    assert status == 0, terminal.transcript
+    shown = frames(terminal.transcript)
+    assert all(f.startswith('sweep [') for f in shown) and len(shown) >= 2, shown
+    assert shown[-1].startswith(f'sweep [{"#" * 30}] 100.0 % 12000/12000 in ')
+    assert shown[-1].endswith('\n') and terminal.transcript.count(b'\n') == 1
+    assert json.loads(out)['fc_hz'][0] == 20.0
 
 
 def test_sweep_refused_exits_2(launched, capsys):
-    status, out, err = run(capsys, 'ros', 'sweep', '--target', '/truss_a/randvib', '--node',
+    status, out, err = run(capsys, 'ros', 'sweep', '--target', '/truss/randvib', '--node',
                            '1', '--fc', '100', '--mu', '0.01')
     assert status == 2 and out == ''
     assert err.splitlines()[-1] == ('randvib: error: node_id must be a free node of the model '
@@ -129,14 +152,14 @@ def test_sweep_bad_fc_exits_2(capsys):
 
 
 def test_echo_gets_the_last_sweep_and_the_model(launched, capsys, truss):
-    run(capsys, 'ros', 'sweep', '--target', '/truss_a/randvib', '--node', '5', '--fc',
+    run(capsys, 'ros', 'sweep', '--target', '/truss/randvib', '--node', '5', '--fc',
         '50,150', '--mu', '0.01')
-    status, out, _ = run(capsys, 'ros', 'echo', 'sweep_results', '--target', '/truss_a/randvib',
+    status, out, _ = run(capsys, 'ros', 'echo', 'sweep_results', '--target', '/truss/randvib',
                          '--once', '--timeout', '10', '--json')
     assert status == 0
     result = json.loads(out)
     assert result['node_id'] == 5 and result['fc_hz'] == [50.0, 150.0]
-    status, out, _ = run(capsys, 'ros', 'echo', '/truss_b/randvib/model_info', '--once',
+    status, out, _ = run(capsys, 'ros', 'echo', '/truss/randvib/model_info', '--once',
                          '--timeout', '10')
     assert status == 0
     document, separator = out.rsplit('---', 1)
@@ -156,55 +179,53 @@ def test_echo_times_out_and_refuses_unknown_topics(launched, capsys):
                    "'/randvib/chatter'\n")
 
 
-@pytest.mark.parametrize('sig, status', [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
-def test_sweep_tool_cancels_on_ctrl_c_and_sigterm(launched, tmp_path, sig, status):
-    _, clients = launched
-    client = clients['truss_b']
-    statuses = {}                                     # goal id -> statuses seen, in order
+class GoalStatuses:
+    """The statuses each goal of an action went through, from its status topic, in order."""
 
-    def on_status(message):
+    def __init__(self, client, action: str):
+        self.client = client
+        self.seen: dict[bytes, list[int]] = {}
+        self.subscription = client.node.create_subscription(
+            GoalStatusArray, f'{action}/_action/status', self._on_status, 10)
+
+    def _on_status(self, message) -> None:
         for entry in message.status_list:
-            seen = statuses.setdefault(bytes(entry.goal_info.goal_id.uuid), [])
+            seen = self.seen.setdefault(bytes(entry.goal_info.goal_id.uuid), [])
             if not seen or seen[-1] != entry.status:
                 seen.append(entry.status)
 
-    subscription = client.node.create_subscription(
-        GoalStatusArray, '/truss_b/randvib/sweep/_action/status', on_status, 10)
-    tool = Process([sys.executable, '-m', 'randvib_ros.cli', 'ros', 'sweep', '--target',
-                    '/truss_b/randvib', '--node', '8', '--fc', '20:2000:2000', '--mu',
-                    ','.join(['0.01'] * 500)], tmp_path / 'sweep.log')
+    def executed(self) -> list[list[int]]:
+        """The statuses of the goals seen executing."""
+        return [s for s in self.seen.values() if GoalStatus.STATUS_EXECUTING in s]
+
+    def close(self) -> None:
+        self.client.node.destroy_subscription(self.subscription)
+
+
+LONG_SWEEP = ('--node', '8', '--fc', '20:2000:2000', '--mu', ','.join(['0.01'] * 500))
+
+
+@pytest.mark.parametrize('sig, status', [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_sweep_tool_cancels_on_ctrl_c_and_sigterm(launched, tmp_path, sig, status):
+    _, clients = launched
+    client = clients['truss']
+    goals = GoalStatuses(client, '/truss/randvib/sweep')
+    tool = Process(randvib_command('ros', 'sweep', '--target', '/truss/randvib', *LONG_SWEEP),
+                   tmp_path / 'sweep.log')
     try:
-        deadline = time.monotonic() + 30
-        while 'sweep: ' not in tool.output() and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert 'sweep: ' in tool.output(), tool.output()
+        assert client.spin_until(goals.executed, timeout_s=30), (goals.seen, tool.output())
         assert tool.stop(sig) == status
         assert tool.output().splitlines()[-1] == 'randvib: sweep cancelled'
         # The node itself ended the tool's goal (the one it was executing) as cancelled.
         def cancelled():
-            running = [s for s in statuses.values() if GoalStatus.STATUS_EXECUTING in s]
+            running = goals.executed()
             return len(running) == 1 and running[0][-1] == GoalStatus.STATUS_CANCELED
-        assert client.spin_until(cancelled), statuses
+        assert client.spin_until(cancelled), goals.seen
     finally:
-        client.node.destroy_subscription(subscription)
+        goals.close()
     response = client.call(node_id=8, direction='x', hard_mounted_frequency=100.0,
                            mass_ratio=0.01)
     assert response.success                             # the node kept serving
-
-
-def test_progress_bar_on_a_terminal():
-    class Terminal(io.StringIO):
-        def isatty(self):
-            return True
-
-    stream = Terminal()
-    bar = ProgressBar(stream)
-    bar.update(5, 20)
-    bar.update(20, 20)
-    bar.close()
-    frames = stream.getvalue().split('\r')[1:]
-    assert frames[0] == f'sweep [{"#" * 10}{"." * 30}]  25.0 % 5/20'
-    assert frames[1] == f'sweep [{"#" * 40}] 100.0 % 20/20\n'
 
 
 def test_interface_show_and_list(capsys):
@@ -229,17 +250,146 @@ def test_sweep_tool_fails_when_the_node_goes_away(tmp_path):
     node = Process(node_process_command('-r', '__ns:=/leaving'), tmp_path / 'node.log')
     with ros_context() as context:
         client = Client(context, target='/leaving/randvib')
-        client.wait_ready()
-        client.close()
-    tool = Process([sys.executable, '-m', 'randvib_ros.cli', 'ros', 'sweep', '--target',
-                    '/leaving/randvib', '--node', '8', '--fc',
-                    '20:2000:2000', '--mu', ','.join(['0.01'] * 500)], tmp_path / 'sweep.log')
-    deadline = time.monotonic() + 30
-    while 'sweep: ' not in tool.output() and time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert 'sweep: ' in tool.output(), tool.output()
+        goals = GoalStatuses(client, '/leaving/randvib/sweep')
+        try:
+            client.wait_ready()
+            tool = Process(randvib_command('ros', 'sweep', '--target', '/leaving/randvib',
+                                           *LONG_SWEEP), tmp_path / 'sweep.log')
+            assert client.spin_until(goals.executed, timeout_s=30), (goals.seen, tool.output())
+        finally:
+            goals.close()
+            client.close()
     assert node.stop(signal.SIGINT) == 0, node.output()
     assert tool.popen.wait(timeout=20) == 1
     assert tool.output().splitlines()[-1] == ('randvib: error: action /leaving/randvib/sweep '
                                               'went away before the sweep ended')
     tool.stop()
+
+
+# --- ros node|topic|param against the launched nodes ------------------------------------------
+
+SPIN = ('--spin-time', '3')
+"""A longer quiet time than the default: discovery is slow on a loaded test machine."""
+
+def test_node_list_shows_each_structure_with_its_model(launched, capsys, truss, bracket):
+    status, out, err = run(capsys, 'ros', 'node', 'list', '--json', *SPIN)
+    assert status == 0 and err == ''
+    rows = json.loads(out)
+    assert [(r['full_name'], r['name'], r['namespace']) for r in rows] == [
+        ('/bracket/randvib', 'randvib', '/bracket'), ('/truss/randvib', 'randvib', '/truss')]
+    by_name = {r['full_name']: r['model'] for r in rows}
+    assert by_name['/truss/randvib'] == {
+        'source': 'builtin:paper_truss', 'name': truss.name, 'model_hash': model_hash(truss),
+        'mode_count': 24, 'total_mass_kg': truss.total_mass}
+    installed = by_name['/bracket/randvib']
+    assert installed['source'].endswith('/share/randvib_ros/examples/bracket_fe')
+    assert installed['model_hash'] == model_hash(bracket)       # the repository's example
+    assert installed['mode_count'] == 5
+    status, out, _ = run(capsys, 'ros', 'node', 'list', *SPIN)
+    assert out.splitlines() == [
+        f'/bracket/randvib  {installed["source"]} (5 modes, 0.7781 kg, sha256 '
+        f'{model_hash(bracket)[:16]}...)',
+        f'/truss/randvib    builtin:paper_truss (24 modes, 71.51 kg, sha256 '
+        f'{model_hash(truss)[:16]}...)']
+
+
+def test_node_info_lists_model_parameters_and_endpoints(launched, capsys, truss):
+    status, out, _ = run(capsys, 'ros', 'node', 'info', '--target', '/truss/randvib', '--json')
+    assert status == 0
+    info = json.loads(out)
+    assert info['model']['model_hash'] == model_hash(truss)
+    assert info['parameters']['psd'] == 'paper' and info['parameters']['damping_ratio'] == 0.05
+    assert info['parameters']['max_sweep_points'] == 1_000_000
+    assert ['/truss/randvib/evaluate_component', ['randvib_interfaces/srv/EvaluateComponent']
+            ] in info['service_servers']
+    assert ['/truss/randvib/get_parameters', ['rcl_interfaces/srv/GetParameters']
+            ] in info['service_servers']
+    assert info['action_servers'] == [['/truss/randvib/sweep',
+                                       ['randvib_interfaces/action/Sweep']]]
+    publishers = dict(info['publishers'])
+    assert publishers['/truss/randvib/model_info'] == ['randvib_interfaces/msg/ModelInfo']
+    assert publishers['/truss/randvib/sweep_results'] == ['randvib_interfaces/msg/SweepResult']
+    assert publishers['/diagnostics'] == ['diagnostic_msgs/msg/DiagnosticArray']
+    every = [name for kind in ('publishers', 'subscribers', 'service_servers')
+             for name, _ in info[kind]]
+    assert not [name for name in every if '/_' in name]            # hidden ones left out
+    status, out, _ = run(capsys, 'ros', 'node', 'info', '--target', '/truss/randvib',
+                         '--include-hidden', '--json')
+    hidden = json.loads(out)
+    assert ['/truss/randvib/sweep/_action/status', ['action_msgs/msg/GoalStatusArray']
+            ] in hidden['publishers']
+    status, out, _ = run(capsys, 'ros', 'node', 'info', '--target', '/truss/randvib/')
+    lines = out.splitlines()
+    assert lines[:3] == ['/truss/randvib', f'  Model: builtin:paper_truss (24 modes, 71.51 kg, '
+                         f'sha256 {model_hash(truss)[:16]}...)', '  Parameters:']
+    assert '    psd: paper' in lines and '  Action Servers:' in lines
+    assert '    /truss/randvib/sweep: randvib_interfaces/action/Sweep' in lines
+    assert lines.index('  Subscribers:') < lines.index('  Publishers:') < lines.index(
+        '  Service Servers:') < lines.index('  Service Clients:') < lines.index(
+        '  Action Servers:') < lines.index('  Action Clients:')
+
+
+def test_node_info_of_a_missing_node_exits_1(capsys):
+    status, out, err = run(capsys, 'ros', 'node', 'info', '--target', '/nobody/randvib',
+                           '--timeout', '0.5')
+    assert status == 1 and out == ''
+    assert err == ('randvib: error: node /nobody/randvib not on the graph after 0.5 s (is it '
+                   'running, on this ROS_DOMAIN_ID?)\n')
+
+
+def test_topic_list_shows_types_and_hides_hidden_topics(launched, capsys):
+    status, out, _ = run(capsys, 'ros', 'topic', 'list', *SPIN)
+    assert status == 0
+    lines = out.splitlines()
+    for ns in ('truss', 'bracket'):
+        assert f'/{ns}/randvib/model_info [randvib_interfaces/msg/ModelInfo]' in lines
+        assert f'/{ns}/randvib/sweep_results [randvib_interfaces/msg/SweepResult]' in lines
+    assert '/diagnostics [diagnostic_msgs/msg/DiagnosticArray]' in lines
+    assert lines == sorted(lines) and not [line for line in lines if '/_' in line]
+    status, out, _ = run(capsys, 'ros', 'topic', 'list', '--include-hidden', '--json', *SPIN)
+    names = [t['name'] for t in json.loads(out)]
+    assert '/bracket/randvib/sweep/_action/feedback' in names
+
+
+def test_param_list_describes_every_parameter(launched, capsys):
+    status, out, _ = run(capsys, 'ros', 'param', 'list', '--target', '/bracket/randvib')
+    assert status == 0
+    assert ('Parameter name: damping_ratio\n'
+            '  Type: double\n'
+            '  Description: modal viscous damping ratio zeta [-] (Q = 1 / (2 zeta)) used when a '
+            'request leaves damping_ratio at zero\n'
+            '  Constraints:\n'
+            '    Min value: 0.0\n'
+            '    Max value: 1.0\n'
+            '    Additional constraints: in (0, 1), ends excluded\n'
+            '  Value: 0.05\n') in out
+    assert 'Parameter name: psd\n  Type: string\n' in out and '  Value: gevs-qual\n' in out
+    status, out, _ = run(capsys, 'ros', 'param', 'list', '--target', '/bracket/randvib',
+                         '--json')
+    described = {p['name']: p for p in json.loads(out)}
+    assert described['max_sweep_points']['range'] == {'min': 1, 'max': 10_000_000, 'step': 1}
+    assert described['modes']['value'] == 'auto' and described['use_sim_time']['value'] is False
+    assert described['log_max_duration']['type'] == 'double'
+
+
+def test_param_get_prints_as_ros2_does(launched, capsys):
+    assert run(capsys, 'ros', 'param', 'get', 'psd', '--target', '/bracket/randvib') == (
+        0, 'String value is: gevs-qual\n', '')
+    assert run(capsys, 'ros', 'param', 'get', 'damping_ratio', '--target', '/truss/randvib',
+               '--hide-type') == (0, '0.05\n', '')
+    assert run(capsys, 'ros', 'param', 'get', 'log_max_size', '--target', '/truss/randvib') == (
+        0, 'Integer value is: 0\n', '')
+    status, out, err = run(capsys, 'ros', 'param', 'get', 'zeta', '--target', '/truss/randvib')
+    assert status == 2 and out == ''
+    assert err.startswith("randvib: error: parameter must be one of /truss/randvib's (")
+    assert err.endswith("), got 'zeta'\n") and 'damping_ratio, log_max_duration' in err
+
+
+def test_param_dump_is_a_params_file_of_the_values(launched, capsys):
+    status, out, _ = run(capsys, 'ros', 'param', 'dump', '--target', '/bracket/randvib')
+    assert status == 0
+    values = yaml.safe_load(out)['/bracket/randvib']['ros__parameters']
+    assert values['psd'] == 'gevs-qual' and values['modes'] == 'auto'
+    assert values['model'].endswith('/share/randvib_ros/examples/bracket_fe')
+    assert values['service_introspection'] == 'off'               # quoted, not YAML's false
+    assert isinstance(values['log_max_duration'], float)

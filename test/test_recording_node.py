@@ -26,6 +26,7 @@ from ros_support import (
     node_command,
     ros_context,
 )
+from terminal import Terminal, frames, randvib_command
 from test_recording_files import assert_same
 
 from randvib_ros import __version__
@@ -190,6 +191,22 @@ def test_verify_passes_on_the_log_and_fails_on_a_tampered_one(recorded, capsys, 
     assert data['evaluate']['peak_g']['largest'] == 0.0
     assert randvib(['bag', 'verify', '--tolerance', '0.01', str(tampered)]) == 0
     capsys.readouterr()
+
+
+def test_verify_shows_its_progress_on_a_terminal_only(recorded, tmp_path):
+    log = str(recorded['log'])                        # 3 calls (6 events) and 1 sweep
+    terminal = Terminal(randvib_command('bag', 'verify', log), tmp_path / 'out')
+    status, out = terminal.finish()
+    assert status == 0 and out.splitlines()[-1].endswith('PASS')
+    shown = frames(terminal.transcript)
+    assert all(f.startswith('verify [') for f in shown), shown
+    assert shown[-1].startswith(f'verify [{"#" * 30}] 100.0 % 7/7 in 0:')
+    assert shown[-1].endswith('\n') and terminal.transcript.count(b'\n') == 1
+    quiet = Terminal(randvib_command('bag', 'verify', '--quiet', log), tmp_path / 'quiet')
+    assert quiet.finish() == (0, out) and quiet.transcript == b''
+    piped = subprocess.run(randvib_command('bag', 'verify', log), capture_output=True,
+                           text=True, env=child_env(), cwd=ROOT, timeout=120)
+    assert (piped.returncode, piped.stdout, piped.stderr) == (0, out, '')
 
 
 def test_export_sweeps_to_json_and_csv(recorded, tmp_path, capsys):

@@ -183,7 +183,7 @@ def cantilever_truss(bays: int = 6, name: str = '') -> Truss:
 
 def paper_truss() -> Truss:
     """
-    Return the truss of the paper's Sec. III (reconstructed, see reference-truss.md).
+    Return the truss of the paper's Sec. III (reconstructed, see docs/reference-truss.md).
 
     A planar 6 m x 1 m aluminium truss: E = 7e10 Pa, density 2700 kg/m^3, area 1e-3 m^2,
     24 bars (12 chords, 6 verticals at x = 1..6 m, 6 diagonals rising toward the tip),

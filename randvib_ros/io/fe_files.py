@@ -14,7 +14,8 @@ rotations about them) and 1 for a DOF fixed to the primary structure, 0 for a fr
 Planar models list components 1 and 2 only; 6-DOF nodes all six. The matrices are square,
 symmetric and finite, of the DOF map's size, in the consistent units of `units` (mass unit
 force * s^2 / length); they are converted to SI ([N/m], [kg]) on reading. A model source
-is the folder or its manifest.
+is the folder or its manifest. docs/fe-folder.md documents the format with the example
+folder examples/bracket_fe.
 """
 
 from __future__ import annotations

@@ -268,8 +268,13 @@ class _Settings:
         return settings
 
 
-def verify_log(reader: LogReader, sweeps: bool = True) -> VerifyReport:
-    """Recompute every logged evaluate request (and sweep result) with the current code."""
+def verify_log(reader: LogReader, sweeps: bool = True, progress=None) -> VerifyReport:
+    """
+    Recompute every logged evaluate request (and sweep result) with the current code.
+
+    `progress(done, total)`, if given, is called as each message (service event or sweep
+    result) has been dealt with.
+    """
     from randvib_ros.core.analysis import RandvibWarning, evaluate_component
     from randvib_ros.node.convert import (
         request_to_kwargs,
@@ -285,9 +290,11 @@ def verify_log(reader: LogReader, sweeps: bool = True) -> VerifyReport:
     event_topics = {t.name for t in topics if is_service_event(t.name, t.type_name)
                     and t.type_name.endswith('EvaluateComponent_Event')}
     sweep_topics = {t.name for t in topics if t.type_name == 'randvib_interfaces/msg/SweepResult'}
+    total = sum(t.message_count for t in topics if t.name in event_topics | sweep_topics)
     with warnings.catch_warnings():
         warnings.simplefilter('ignore', RandvibWarning)
-        for message, decoded in reader.decoded(sorted(event_topics | sweep_topics)):
+        messages = reader.decoded(sorted(event_topics | sweep_topics))
+        for message, decoded in _reported(messages, total, progress):
             if message.topic in sweep_topics:
                 if sweeps:
                     _verify_sweep(report, settings_at.at(message.log_time_ns), decoded,
@@ -323,6 +330,14 @@ def verify_log(reader: LogReader, sweeps: bool = True) -> VerifyReport:
     return report
 
 
+def _reported(items, total: int, progress):
+    """The `items`, calling `progress(done, total)` once each has been dealt with."""
+    for done, item in enumerate(items, start=1):
+        yield item
+        if progress is not None:
+            progress(done, total)
+
+
 def _verify_sweep(report: VerifyReport, settings, logged, stamp_ns: int) -> None:
     from randvib_interfaces.action import Sweep
 
@@ -355,7 +370,10 @@ def run_verify(args) -> int:
     """`randvib bag verify LOG`: exit 1 when a field differs by more than --tolerance."""
     if not args.tolerance >= 0:
         raise InputError(f'tolerance must be >= 0, got {args.tolerance}')
-    report = verify_log(open_log(args.log), sweeps=not args.no_sweeps)
+    from randvib_ros.io.progress import ProgressBar
+
+    with ProgressBar('verify', quiet=args.quiet) as bar:
+        report = verify_log(open_log(args.log), sweeps=not args.no_sweeps, progress=bar)
     largest = report.largest()
     ok = largest <= args.tolerance
     if args.json:

@@ -8,23 +8,53 @@ never load rclpy).
 
 from __future__ import annotations
 
-DEFAULT_TARGET = '/randvib'
+from randvib_ros.io.progress import QUIET_HELP
+from randvib_ros.node.commands import DEFAULT_TARGET, EXIT_FAILED, tool_parser
+
+NO_ROS = {EXIT_FAILED: None, 2: 'bad input: not a log (missing, or not MCAP), or a bad option'}
+"""Exit statuses of the tools that read a log and need no ROS graph."""
 
 
 def register(subparsers) -> None:
     """Add the `bag` command group to the `randvib` parser."""
-    bag = subparsers.add_parser('bag', help='MCAP logs of randvib nodes (what ros2 bag does, '
-                                'plus verify)')
+    bag = tool_parser(
+        subparsers, 'bag', 'MCAP logs of randvib nodes (what ros2 bag does, plus verify)',
+        "MCAP logs in rosbag2's layout, as the node writes them (-p log_path:=run.mcap) or "
+        'as bag record does: print their summary, record, replay, recompute every logged '
+        'request with the current code (verify), export the sweep results. A LOG is a .mcap '
+        'file, a folder of numbered files, or a split log name; a file of a crashed run is '
+        'read up to its last complete chunk. info, verify and export need no ROS graph.',
+        ['randvib bag info run.mcap', 'randvib bag verify run.mcap'],
+        {EXIT_FAILED: 'ROS failed, a log that cannot be written, or (verify) a field that '
+                      'differs past the tolerance',
+         2: 'bad input: not a log, a bad option: one line on stderr'})
     sub = bag.add_subparsers(dest='bag_command', required=True, parser_class=type(bag))
 
-    info = sub.add_parser('info', help='files, size, time span, topics with types and '
-                          'counts, services, metadata (ros2 bag info)')
+    info = tool_parser(
+        sub, 'info', 'files, size, time span, topics with types and counts, services, '
+        'metadata (ros2 bag info)',
+        "Print a log's files (closed cleanly, or what was recovered from a crashed one), "
+        'size, time span [s], topics with their types and message counts, the service '
+        "events' request and response counts, and the randvib metadata record: package "
+        'version, node, model source and the sha256 of its modal data, parameters in '
+        'force (ros2 bag info).',
+        ['randvib bag info run.mcap --json'], NO_ROS)
     info.add_argument('log', help='a .mcap file, a folder of them, or a split log name')
     info.add_argument('--json', action='store_true', help='print one JSON object')
     info.set_defaults(func=_run('bag', 'run_info'))
 
-    record = sub.add_parser('record', help="record a node's topics to an MCAP log until "
-                            'Ctrl-C (ros2 bag record -s mcap)')
+    record = tool_parser(
+        sub, 'record', "record a node's topics to an MCAP log until Ctrl-C "
+        '(ros2 bag record -s mcap)',
+        "Record a node's topics to an MCAP log in rosbag2's layout until Ctrl-C, SIGTERM or "
+        '--duration: ~/model_info, ~/sweep_results and the evaluate service events (for '
+        'those the node needs -p service_introspection:=contents), with a randvib metadata '
+        "record of the node's parameters (ros2 bag record -s mcap).",
+        ['randvib bag record -o run.mcap --target /truss/randvib --duration 60'],
+        {0: 'recorded, the log closed cleanly (stopped by Ctrl-C, SIGTERM or --duration)',
+         EXIT_FAILED: 'the log cannot be written (one line on stderr)',
+         2: 'bad input: a topic that is neither a randvib one nor on the graph',
+         130: None, 143: None})
     record.add_argument('-o', '--output', default='',
                         help="a '.mcap' file or a folder (default randvib_<date-time>/)")
     record.add_argument('--target', default=DEFAULT_TARGET,
@@ -40,8 +70,14 @@ def register(subparsers) -> None:
                         help='split into numbered files of at most this time span [s]')
     record.set_defaults(func=_run('bag_ros', 'run_record'))
 
-    replay = sub.add_parser('replay', help="re-publish a log's topics with their original "
-                            'timing (ros2 bag play)')
+    replay = tool_parser(
+        sub, 'replay', "re-publish a log's topics with their original timing (ros2 bag play)",
+        "Re-publish a log's topics with their original timing, scaled by --rate; latched "
+        'topics are published transient-local, as the node does (ros2 bag play).',
+        ['randvib bag replay run.mcap --rate 2 --topics /randvib/sweep_results'],
+        {0: 'replayed (also when stopped by Ctrl-C or SIGTERM)', EXIT_FAILED: None,
+         2: 'bad input: not a log, a topic not in it, or a bad --rate',
+         130: None, 143: None})
     replay.add_argument('log', help='a .mcap file, a folder of them, or a split log name')
     replay.add_argument('--rate', type=float, default=1.0,
                         help='speed factor: 2 plays twice as fast (default 1)')
@@ -53,17 +89,33 @@ def register(subparsers) -> None:
                         help='wait up to this long until every topic has a subscriber')
     replay.set_defaults(func=_run('bag_ros', 'run_replay'))
 
-    verify = sub.add_parser('verify', help='recompute every logged request and sweep with '
-                            'the current code and model; exit 1 past --tolerance')
+    verify = tool_parser(
+        sub, 'verify', 'recompute every logged request and sweep with the current code and '
+        'model; exit 1 past --tolerance',
+        'Recompute every logged evaluate request and sweep result with the current code and '
+        'model, under the parameters in force when it was logged (from the metadata '
+        'records), and print the largest relative difference [-] of each response field. '
+        "A changed model (its modal data's sha256) is noted. The progress bar, with the "
+        'time left, is drawn on stderr when it is a terminal (--quiet: none).',
+        ['randvib bag verify run.mcap --tolerance 1e-9'],
+        {0: 'every field within --tolerance',
+         EXIT_FAILED: 'some field differs by more than --tolerance',
+         2: 'bad input: not a log (missing, or not MCAP), or a bad --tolerance'})
     verify.add_argument('log', help='a .mcap file, a folder of them, or a split log name')
     verify.add_argument('--tolerance', type=float, default=1e-9,
                         help='largest relative difference accepted [-] (default 1e-9)')
     verify.add_argument('--no-sweeps', action='store_true',
                         help='recompute the evaluate requests only')
     verify.add_argument('--json', action='store_true', help='print one JSON object')
+    verify.add_argument('-q', '--quiet', action='store_true', help=QUIET_HELP)
     verify.set_defaults(func=_run('bag', 'run_verify'))
 
-    export = sub.add_parser('export', help="a log's sweep results as CSV or JSON")
+    export = tool_parser(
+        sub, 'export', "a log's sweep results as CSV or JSON",
+        "Write a log's sweep results for a spreadsheet: CSV with one row per (sweep, mu, "
+        'f_c) and the units in the column names, or JSON: a list of `randvib sweep --json` '
+        'objects with their context (node, direction, damping, time).',
+        ['randvib bag export run.mcap -o sweeps.csv'], NO_ROS)
     export.add_argument('log', help='a .mcap file, a folder of them, or a split log name')
     export.add_argument('--format', choices=('csv', 'json'), default=None,
                         help='default: json for an --output ending in .json, else csv')

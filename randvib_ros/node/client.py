@@ -21,8 +21,8 @@ import time
 
 from randvib_interfaces.action import Sweep
 from randvib_interfaces.srv import EvaluateComponent
-from rcl_interfaces.msg import SetParametersResult
-from rcl_interfaces.srv import GetParameters, SetParameters
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
 import rclpy
 from rclpy.action import ActionClient
 from rclpy.context import Context
@@ -49,6 +49,11 @@ gives up on it [s] (the node stopped or crashed)."""
 
 SPIN_S = 0.1
 """Longest single wait of a client's executor [s]: short waits keep Ctrl-C responsive."""
+
+PARAMETER_SERVICES = {GetParameters: 'get_parameters', SetParameters: 'set_parameters',
+                      ListParameters: 'list_parameters',
+                      DescribeParameters: 'describe_parameters'}
+"""Every node's parameter services, by type, under the node's name."""
 
 _names = itertools.count()
 
@@ -194,17 +199,34 @@ def set_parameters(node: Node, executor, target: str, values: Mapping[str, objec
     return dict(zip(values, response.results))
 
 
+def list_parameters(node: Node, executor, target: str,
+                    timeout_s: float = DEFAULT_TIMEOUT_S) -> list[str]:
+    """The names of every parameter of the node `target`, sorted."""
+    response = _parameter_call(node, executor, target, ListParameters,
+                               ListParameters.Request(), timeout_s)
+    return sorted(response.result.names)
+
+
+def describe_parameters(node: Node, executor, target: str, names: Iterable[str],
+                        timeout_s: float = DEFAULT_TIMEOUT_S) -> dict[str, ParameterDescriptor]:
+    """The descriptors (type, description, ranges) of the parameters `names` of `target`."""
+    names = list(names)
+    response = _parameter_call(node, executor, target, DescribeParameters,
+                               DescribeParameters.Request(names=names), timeout_s)
+    return dict(zip(names, response.descriptors))
+
+
 def _parameter_call(node: Node, executor, target: str, srv_type, request, timeout_s: float):
-    """One call of a parameter service of `target` (get_parameters, set_parameters)."""
-    service = 'get_parameters' if srv_type is GetParameters else 'set_parameters'
-    client = node.create_client(srv_type, resolve_name(target, service),
+    """One call of a parameter service of `target` (see `PARAMETER_SERVICES`)."""
+    client = node.create_client(srv_type, resolve_name(target, PARAMETER_SERVICES[srv_type]),
                                 qos_profile=client_qos())
     try:
         if not client.wait_for_service(timeout_sec=timeout_s):
             raise NodeUnavailable(f'service {client.srv_name} not available after '
                                   f'{timeout_s:g} s (is the node running, on this '
                                   'ROS_DOMAIN_ID?)')
-        return call_with_resends(executor, client, request, timeout_s)   # both idempotent
+        # Each is idempotent (a set applies the same values again).
+        return call_with_resends(executor, client, request, timeout_s)
     finally:
         node.destroy_client(client)
 
@@ -313,7 +335,8 @@ class RandvibClient:
 
         `feedback` gets each Sweep.Feedback. The goal is sent once: a goal is not idempotent
         (a second one would run the sweep twice). Raises `NodeUnavailable`, `NoAnswer` or
-        `GoalRejected`.
+        `GoalRejected`; on KeyboardInterrupt before the node's answer, a goal it accepted
+        is cancelled.
         """
         name = self._sweep_name
         if not self._sweep.wait_for_server(timeout_sec=self.timeout_s):
@@ -321,7 +344,14 @@ class RandvibClient:
         sent = self._sweep.send_goal_async(
             goal, feedback_callback=None if feedback is None
             else (lambda message: feedback(message.feedback)))
-        if not wait_for(self.executor, sent, self.timeout_s):
+        try:
+            answered = wait_for(self.executor, sent, self.timeout_s)
+        except KeyboardInterrupt:
+            # The node may have taken the goal already: cancel it rather than leave it running.
+            if wait_for(self.executor, sent, self.timeout_s) and sent.result().accepted:
+                wait_for(self.executor, sent.result().cancel_goal_async(), self.timeout_s)
+            raise
+        if not answered:
             raise NoAnswer(f'action {name}: no answer to the goal after {self.timeout_s:g} s')
         handle = sent.result()
         if not handle.accepted:

@@ -9,13 +9,15 @@ so the same file also runs under `ros2 launch` where ROS is fully installed::
           pkg: randvib_ros
           exec: randvib_node
           name: randvib              # optional, default randvib
-          namespace: truss_a         # optional
+          namespace: truss             # optional
           output: screen             # optional, accepted and ignored (always screen)
           ros_args: '--log-level warn'   # optional, extra ROS arguments
           param:
             - {name: psd, value: gevs-qual}
+            - {name: model, value: $(find-pkg-share randvib_ros)/examples/bracket_fe}
             - {from: $(find-pkg-share randvib_ros)/config/randvib.yaml}
 
+``$(find-pkg-share PKG)`` is replaced in `from` paths, string values and `ros_args`.
 Parameters apply in the order given (a later entry overrides an earlier one). Each node's
 output is printed with a ``[namespace/name]`` prefix. SIGINT or SIGTERM (Ctrl-C) stops every
 node with SIGINT and waits for it (SIGTERM, then SIGKILL, after `STOP_TIMEOUT_S`).
@@ -140,6 +142,8 @@ def _parse_node(node, number: int) -> NodeSpec:
             name, value = str(item['name']), item['value']
             if isinstance(PARAMETER_DEFAULTS.get(name), float) and isinstance(value, int):
                 value = float(value)
+            elif isinstance(value, str):
+                value = substitute(value)
             if params and isinstance(params[-1], dict):
                 params[-1][name] = value
             else:

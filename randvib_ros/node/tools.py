@@ -21,6 +21,7 @@ import yaml
 
 from randvib_ros.cli import EXIT_BAD_INPUT, parse_float_list
 from randvib_ros.core.errors import InputError
+from randvib_ros.io.progress import ProgressBar
 from randvib_ros.node.client import ClientError, RandvibClient, client_node, resolve_name
 from randvib_ros.node.commands import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_TERMINATED
 from randvib_ros.node.convert import float_array, grid_from_sweep_result, message_to_dict
@@ -44,12 +45,13 @@ def dump(data: dict, as_json: bool) -> str:
     return yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=99).rstrip()
 
 
-def _fail(exc: Exception) -> int:
+def ros_failure(exc: Exception) -> int:
+    """Print a ROS failure (no node, no answer) as one line; exit status 1."""
     print(f'randvib: error: {exc}', file=sys.stderr)
     return EXIT_FAILED
 
 
-def _interrupted(exc: KeyboardInterrupt) -> int:
+def interrupted_status(exc: KeyboardInterrupt) -> int:
     """The exit status for Ctrl-C (130) or SIGTERM (143)."""
     return EXIT_TERMINATED if isinstance(exc, Terminated) else EXIT_INTERRUPTED
 
@@ -88,9 +90,9 @@ def run_call(args) -> int:
                                             kind='call') as client:
             response = client.evaluate(request)
     except ClientError as exc:
-        return _fail(exc)
+        return ros_failure(exc)
     except KeyboardInterrupt as exc:
-        return _interrupted(exc)
+        return interrupted_status(exc)
     if not response.success:
         print(f'randvib: error: {response.message}', file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -104,38 +106,6 @@ def run_call(args) -> int:
 
 # --- sweep -------------------------------------------------------------------------------------
 
-class ProgressBar:
-    """Sweep progress on stderr: a bar redrawn in place on a terminal, else a line per 10 %."""
-
-    WIDTH = 40
-
-    def __init__(self, stream=None):
-        self.stream = stream if stream is not None else sys.stderr
-        self.tty = self.stream.isatty()
-        self._last_tenth = -1
-
-    def update(self, done: int, total: int) -> None:
-        """Show `done` of `total` points."""
-        fraction = done / total if total else 0.0
-        if self.tty:
-            filled = int(round(self.WIDTH * fraction))
-            self.stream.write(f'\rsweep [{"#" * filled}{"." * (self.WIDTH - filled)}] '
-                              f'{100 * fraction:5.1f} % {done}/{total}')
-            self.stream.flush()
-            return
-        tenth = int(10 * fraction)
-        if tenth > self._last_tenth:
-            self._last_tenth = tenth
-            print(f'sweep: {100 * fraction:.0f} % ({done}/{total} points)', file=self.stream,
-                  flush=True)
-
-    def close(self) -> None:
-        """End the bar's line."""
-        if self.tty:
-            self.stream.write('\n')
-            self.stream.flush()
-
-
 def run_sweep(args) -> int:
     """`randvib ros sweep`: run the action with a progress bar, print the sweep result."""
     goal = Sweep.Goal(
@@ -143,19 +113,15 @@ def run_sweep(args) -> int:
         fc_hz=float_array(parse_float_list(args.fc, 'fc')),
         mu=float_array(parse_float_list(args.mu, 'mu', log_range=False)),
         damping_ratio=args.damping, modes=args.modes, method=args.method)
-    bar = ProgressBar()
     try:
-        with interruptible(), RandvibClient(args.target, timeout_s=args.timeout,
-                                            kind='sweep') as client:
+        with (interruptible(), ProgressBar('sweep', quiet=args.quiet) as bar,
+              RandvibClient(args.target, timeout_s=args.timeout, kind='sweep') as client):
             answer = client.sweep(goal, lambda fb: bar.update(fb.points_done, fb.points_total))
     except ClientError as exc:
-        bar.close()
-        return _fail(exc)
+        return ros_failure(exc)
     except KeyboardInterrupt as exc:
-        bar.close()
         print('randvib: sweep cancelled', file=sys.stderr)
-        return _interrupted(exc)
-    bar.close()
+        return interrupted_status(exc)
     result = answer.result
     if not result.success:
         print(f'randvib: error: {result.message}', file=sys.stderr)
@@ -220,5 +186,5 @@ def run_echo(args) -> int:
     except KeyboardInterrupt:
         return 0
     if args.once and not count:
-        return _fail(f'no message on {topic} after {args.timeout:g} s')
+        return ros_failure(f'no message on {topic} after {args.timeout:g} s')
     return 0
