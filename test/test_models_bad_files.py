@@ -1,5 +1,6 @@
 """Every broken model file gives one clear line (ModelError; the command exits 2), no traceback."""
 
+import dataclasses
 import json
 import os
 
@@ -11,7 +12,7 @@ import scipy.sparse as sp
 
 from randvib_ros.cli import main
 from randvib_ros.core.errors import InputError, ModelError
-from randvib_ros.io import fe_files, modal_file
+from randvib_ros.io import fe_files, input_files, modal_file
 from randvib_ros.io.models import DEFAULT_MODEL, load_fe_model, load_model
 
 pytestmark = pytest.mark.usefixtures('private_model_cache')
@@ -93,8 +94,8 @@ FE_CASES = [
     ('missing matrix', r'file must exist, got no file .*M\.mtx'),
     ('truncated mtx', r'matrix file must be a complete \.mtx matrix, got a damaged or '
                       r'truncated file K\.mtx'),
-    ('truncated npz', r'matrix file must be a complete \.npz matrix, got a damaged or '
-                      r'truncated file M\.npz'),
+    ('truncated npz', r'matrix file must be a complete \.npz archive, got a truncated or '
+                      r'damaged file M\.npz'),
     ('wrong shapes', r'stiffness matrix must be 27 x 27 \(one row per line of dofs\.csv\), '
                      r'got 28 x 28 in K\.mtx'),
     ('non-symmetric', r'stiffness matrix must be symmetric, got max asymmetry 0\.01 in K\.mtx'),
@@ -140,6 +141,13 @@ def _drop(key):
     return edit
 
 
+def _nested(depth):
+    value = []
+    for _ in range(depth - 1):
+        value = [value]
+    return value
+
+
 def _set(key, value):
     def edit(header):
         header[key] = value
@@ -166,6 +174,58 @@ NATIVE_CASES = [
      r"modal file format must be 'randvib-modal', got 'something'"),
     ('too much mass', {'participation': lambda a: a * 3, 'rehash': True},
      r'effective masses along x must not exceed the rigid-body mass'),
+    # Models that would give wrong answers (sigma 117 g where the truss gives 55 g):
+    ('shapes x10', {'shapes': lambda a: a * 10, 'rehash': True},
+     r"shapes and participation must be mass-normalised together: the modes' share of a "
+     r'rigid base translation along x, sum_j phi_kj l_jd, must be within \+-4 \(1 with every '
+     r'mode of a lumped-mass model\), got 10 at node \d+ x in truss\.npz'),
+    ('shapes and participation x10', {'shapes': lambda a: a * 10,
+                                      'participation': lambda a: a * 10, 'rehash': True},
+     r'effective masses along x must not exceed the rigid-body mass 71\.5103 kg, got 6690\.1'),
+    ('modes duplicated', {'frequencies_hz': lambda a: np.repeat(a, 2),
+                          'shapes': lambda a: np.repeat(a, 2, axis=1),
+                          'participation': lambda a: np.repeat(a, 2, axis=0),
+                          'mode_count': _set('mode_count', 48), 'rehash': True},
+     r'effective masses along x must not exceed the rigid-body mass 71\.5103 kg, got 133\.8'),
+    ('shapes duplicated', {'shapes': lambda a: np.hstack([a[:, :12], a[:, :12]]),
+                           'rehash': True},
+     r'shapes must differ between modes \(M-orthogonal modes\), got mode 13 \(778\.7\d* Hz\) '
+     r'with the shape of mode 1 \(22\.48\d* Hz\) in truss\.npz'),
+    ('one mode listed twice', {'frequencies_hz': lambda a: np.r_[a[0], a[:-1]],
+                               'shapes': lambda a: np.c_[a[:, 0], a[:, :-1]],
+                               'participation': lambda a: np.r_[a[:1] * 0.01, a[:-1] * 0.01],
+                               'rehash': True},
+     r'modes must each appear once \(mass-orthonormal modes are independent\), got mode 2 '
+     r'equal to mode 1 \(22\.48\d* Hz\) in truss\.npz'),
+    ('uniform random shapes', {'shapes': lambda a: np.random.default_rng(1).random(a.shape),
+                               'rehash': True},
+     r'shapes and participation must be mass-normalised together'),
+    ('normal random shapes', {'shapes': lambda a: np.random.default_rng(2).standard_normal(
+        a.shape), 'rehash': True}, r'shapes and participation must be mass-normalised together'),
+    ('frequencies x1e300', {'frequencies_hz': lambda a: a * 1e300, 'rehash': True},
+     r'frequencies_hz must lie from 0\.001 to 1e\+07 Hz, got 1\.18\d*e\+303 Hz in truss\.npz'),
+    ('frequencies x1e-300', {'frequencies_hz': lambda a: a * 1e-300, 'rehash': True},
+     r'frequencies_hz must lie from 0\.001 to 1e\+07 Hz, got 2\.24\d*e-299 Hz in truss\.npz'),
+    ('frequencies descending', {'frequencies_hz': lambda a: a[::-1].copy(), 'rehash': True},
+     r'frequencies_hz must be finite, positive and ascending'),
+    ('shapes x1e200', {'shapes': lambda a: a * 1e200, 'rehash': True},
+     r'shapes must be at most 1e\+06 / sqrt\(total mass 71\.5103 kg\) in magnitude'),
+    ('rigid-body mass x1e12', {'rigid_body_mass': lambda a: a * 1e12, 'rehash': True},
+     r'rigid_body_mass must be from 1e-09 to 1e\+09 kg, got 7\.15\d*e\+13 kg in truss\.npz'),
+    ('header mode_count lies', {'mode_count': _set('mode_count', 1000)},
+     r"mode_count must equal the arrays' 24, got 1000 in truss\.npz"),
+    ('header dof_count lies', {'dof_count': _set('dof_count', -1)},
+     r"dof_count must equal the arrays' 24, got -1 in truss\.npz"),
+    ('header total mass negative', {'total_mass_kg': _set('total_mass_kg', -5)},
+     r'total_mass_kg must be positive and equal max\(rigid_body_mass\) 71\.51\d* kg, got -5'),
+    ('header total mass wrong', {'total_mass_kg': _set('total_mass_kg', 7.0)},
+     r'total_mass_kg must be positive and equal max\(rigid_body_mass\)'),
+    ('header name too long', {'name': _set('name', 'n' * 100_000)},
+     r'name must be at most 256 characters, got 100000 in truss\.npz'),
+    ('header name not text', {'name': _set('name', {'a': 1})},
+     r'name must be text, got dict in truss\.npz'),
+    ('header nested 40 deep', {'provenance': _set('provenance', _nested(40))},
+     r'modal file header must nest at most 32 levels, got 41 in truss\.npz'),
 ]
 
 
@@ -259,3 +319,56 @@ def test_a_plain_npz_is_not_a_modal_file(tmp_path):
     assert not modal_file.is_modal_file(tmp_path / 'arrays.npz')
     with pytest.raises(ModelError, match=r"modal file must hold a header, got arrays \['x'\]"):
         load_model(str(tmp_path / 'arrays.npz'))
+
+
+def _raw_header(tmp_path, edit) -> str:
+    """A modal file of the truss whose header text is `edit(json text)`."""
+    path = tmp_path / 'raw.npz'
+    modal_file.write_modal_file(load_model(DEFAULT_MODEL), path)
+    with np.load(path, allow_pickle=False) as archive:
+        text = str(archive['header'])
+        arrays = {k: archive[k] for k in archive.files if k != 'header'}
+    np.savez(path, header=np.array(edit(text)), **arrays)
+    return str(path)
+
+
+@pytest.mark.parametrize('edit, match', [
+    (lambda t: t[:-1] + ', "bomb": ' + '[' * 100_000 + ']' * 100_000 + '}',
+     r'^modal file header must nest at most 32 levels, got more than the decoder can follow '
+     r'in raw\.npz$'),
+    (lambda t: t[:-1] + ', "padding": "' + 'x' * (1 << 20) + '"}',
+     r'^modal file header must be at most 1048576 B of JSON, got 10\d{5} B in raw\.npz$'),
+    (lambda t: '[1, 2]', r'^modal file header must be a JSON object, got list in raw\.npz$'),
+    (lambda t: t[:40], r'^modal file header must be JSON, got JSONDecodeError'),
+], ids=['nested 1e5 deep', 'over 1 MiB', 'not an object', 'cut'])
+def test_hostile_header_is_one_line(tmp_path, capsys, edit, match):
+    # A header nested 1e5 deep raised RecursionError: a traceback on the command line, the
+    # node dead at run time (test_reliability_files.py tries it on a node).
+    source = _raw_header(tmp_path, edit)
+    with pytest.raises(ModelError, match=match):
+        load_model(source)
+    load_model.cache_clear()
+    _one_line_error(capsys, ['modes', '--model', source], match.strip('^$'))
+
+
+def test_fe_manifest_nested_deep_is_one_line(tmp_path, capsys):
+    folder = _fe_folder(tmp_path)
+    text = (folder / 'model.json').read_text()
+    (folder / 'model.json').write_text(text.rstrip()[:-1] + ', "x": ' + '{"a": ' * 50_000
+                                       + '1' + '}' * 50_000 + '}')
+    match = r'FE model manifest must nest at most 32 levels, got more than the decoder can follow'
+    with pytest.raises(ModelError, match=match):
+        load_model(str(folder))
+    _one_line_error(capsys, ['modes', '--model', str(folder)], match)
+
+
+def test_compressed_member_cannot_unpack_past_the_limit(tmp_path):
+    # A deflated member of zeros is a zip bomb; the archive's directory states its size,
+    # which is checked against the kind's limit before anything is read.
+    path = tmp_path / 'bomb.npz'
+    np.savez_compressed(path, header=np.array('{}'), shapes=np.zeros((4096, 1024)))
+    assert path.stat().st_size < 100_000
+    kind = dataclasses.replace(input_files.MODAL_FILE, max_bytes=16 << 20)
+    with pytest.raises(ModelError, match=r'^modal file must unpack to at most 16777216 B, got '
+                                         r'33554\d{3} B in bomb\.npz$'):
+        modal_file.read_modal_file(path, kind=kind)

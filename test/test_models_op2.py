@@ -220,3 +220,23 @@ def test_grids_in_a_local_displacement_frame_are_refused(tmp_path):
     with pytest.raises(ModelError, match=r'eigenvectors must be in the basic frame, got grid 3 '
                                          r'with displacement system CD=5'):
         load_model(str(tmp_path / 'cd.op2'))
+
+
+def test_a_mass_matrix_that_does_not_normalise_the_eigenvectors_is_refused(tmp_path, raw):
+    # With a g-set mass matrix the reader checks phi^T M phi = I itself: a matrix in other
+    # units (here twice the mass) gives generalised masses of 2 and is refused.
+    bare = _without(OP2, {'MPFACS', 'MEFMASS', 'MEFWTS', 'RBMASSS', 'EFMASSS', 'EFMFACS',
+                          'EFMFSMS'}, tmp_path / 'bare.op2')
+    sp.save_npz(tmp_path / 'heavy.npz', 2 * _gset_mass(raw))
+    with pytest.raises(ModelError, match=r'^shapes must be mass-normalised \(phi\^T M phi = I '
+                                         r'within 0\.0001\), got generalised mass 2 for mode \d+ '
+                                         r'in bare\.op2$'):
+        load_model(bare + f'?mass_matrix={tmp_path / "heavy.npz"}')
+
+
+def test_a_fifo_bulk_data_file_beside_the_op2_is_refused_at_once(tmp_path):
+    no_echo = _without(OP2, {'IBULK'}, tmp_path / 'run.op2')
+    os.mkfifo(tmp_path / 'run.dat')                 # a plain open() would block for ever
+    with pytest.raises(ModelError, match=r"^bulk-data file must be a regular file, got a FIFO "
+                                         r"'.*run\.dat'$"):
+        load_model(no_echo)

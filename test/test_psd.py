@@ -91,7 +91,7 @@ def test_bad_csv_files(tmp_path):
     with pytest.raises(InputError, match=r'psd file rows must hold two numbers \(Hz, level\), '
                                          r'got a non-numeric row 2 '):
         read_psd_csv(str(bad))
-    with pytest.raises(InputError, match='psd file must be readable'):
+    with pytest.raises(InputError, match="^psd file must exist, got no file '.*missing.csv'$"):
         read_psd_csv(str(tmp_path / 'missing.csv'))
     empty = tmp_path / 'empty.csv'
     empty.write_text('')

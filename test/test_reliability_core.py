@@ -23,7 +23,7 @@ from randvib_ros.core.analysis import (
 )
 from randvib_ros.core.coupled import solve_coupled
 from randvib_ros.core.errors import InputError
-from randvib_ros.core.modal import MAX_MODE_NUMBERS, parse_mode_spec
+from randvib_ros.core.modal import MAX_MODE_NUMBERS, MAX_MODE_SPEC_CHARS, parse_mode_spec
 from randvib_ros.core.receptance import MAX_QUADRATURE_NODES, quadrature_grid
 from randvib_ros.core.sweep import sweep_component
 from randvib_ros.io.psd_files import resolve_psd
@@ -123,16 +123,23 @@ def test_receptance_refuses_damping_whose_quadrature_would_not_fit(truss, psd_na
     assert np.isfinite(load.sigma)
 
 
-@pytest.mark.parametrize('text', ['1-3000000000', '5-99999999999999999',
-                                  ','.join(['1-20'] * 60000)])
-def test_mode_ranges_are_bounded_before_they_are_expanded(text):
+@pytest.mark.parametrize('text, rule', [
+    ('1-3000000000', f'be 1-based mode numbers from 1 to {MAX_MODE_NUMBERS}'),
+    ('5-99999999999999999', f'be 1-based mode numbers from 1 to {MAX_MODE_NUMBERS}'),
+    ('1-9999999999999999999', f'be 1-based mode numbers from 1 to {MAX_MODE_NUMBERS}'),
+    ('9' * 5000, "be 'all', 'auto' or 1-based mode numbers like '1-5,7'"),  # > 4300 digits
+    ('1-600000,1-600000', f'list at most {MAX_MODE_NUMBERS} mode numbers'),
+    (','.join(['1-20'] * 60000), f'be at most {MAX_MODE_SPEC_CHARS} characters'),
+    ('7' * (8 << 20), f'be at most {MAX_MODE_SPEC_CHARS} characters')])
+def test_mode_ranges_are_bounded_before_they_are_expanded(text, rule):
     tracemalloc.start()
     try:
-        with pytest.raises(InputError, match=rf'modes must list at most {MAX_MODE_NUMBERS} '):
+        with pytest.raises(InputError, match=rf'^modes must {re.escape(rule)}, got ') as refused:
             parse_mode_spec(text)
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
+    assert len(str(refused.value)) < 400 and '\n' not in str(refused.value)
     assert peak < 50e6                      # the refused span is never materialised
 
 
@@ -160,8 +167,9 @@ def test_a_huge_value_is_not_echoed_whole(truss, paper_psd):
 @pytest.mark.parametrize('modes', ['99999999999999999999', '1-5,99999999999999999999'])
 def test_mode_numbers_beyond_int64_are_refused(truss, paper_psd, modes):
     """They raised OverflowError (numpy int conversion): the node's sweep aborted silently."""
-    with pytest.raises(InputError, match=r'modes must be 1-based mode numbers from 1 to 24'):
+    rule = rf'^modes must be 1-based mode numbers from 1 to {MAX_MODE_NUMBERS}, got '
+    with pytest.raises(InputError, match=rule):
         evaluate(truss, paper_psd, hard_mounted_frequency_hz=144.4, mass_ratio=0.01,
                  modes=modes)
-    with pytest.raises(InputError, match=r'modes must be 1-based mode numbers from 1 to 24'):
+    with pytest.raises(InputError, match=rule):
         sweep_component(truss, paper_psd, fc_hz=[144.4], mu=[0.01], modes=modes, **PLACE)

@@ -17,8 +17,36 @@ AUTO_SELECTION_FRACTION = 0.01
 """The paper's rule: keep modes whose effective mass exceeds 1 % of the total mass [-]."""
 
 MAX_MODE_NUMBERS = 1_000_000
-"""Most mode numbers a mode list may expand to [-] (a range like '1-1000000000' is refused
-before it is expanded, so a request cannot make the node allocate gigabytes)."""
+"""Most mode numbers a mode list may expand to, and the largest mode number it may name [-]
+(a range like '1-1000000000' is refused before it is expanded, so a request cannot make the
+node allocate gigabytes)."""
+
+MAX_MODE_SPEC_CHARS = 10_000
+"""Longest mode list text [characters] ('1-5,7,...': every mode of a 2000-mode model one by
+one)."""
+
+
+FREQUENCY_RANGE_HZ = (1e-3, 1e7)
+"""Natural frequencies a modal model may hold [Hz]: from a thousandth of a hertz (a large
+flexible appendage) to 10 MHz, far above any structural mode."""
+
+TOTAL_MASS_RANGE_KG = (1e-9, 1e9)
+"""Total (rigid-body) mass a modal model may have [kg]."""
+
+MAX_SHAPE_SCALE = 1e6
+"""Largest |phi| sqrt(total mass) of a mode shape entry [-]. With lumped masses a DOF of mass
+m_k has |phi| <= 1 / sqrt(m_k), so 1e6 is a DOF carrying 1e-12 of the total mass, the
+lightest component `analysis.MIN_MASS_RATIO` considers."""
+
+MAX_MODAL_RIGID_SUM = 4.0
+"""Largest |sum_j phi_kj l_jd| accepted at a DOF [-] (see `check_modal_model`)."""
+
+EFFECTIVE_MASS_TOLERANCE = 1e-6
+"""Relative excess of the summed effective masses over the rigid-body mass tolerated [-]
+(rounding of files written in single precision)."""
+
+MAX_NAME_CHARS = 256
+"""Longest model name [characters]."""
 
 
 @dataclass(frozen=True)
@@ -167,6 +195,150 @@ def solve_modes(fe: FeModel, source: str = '') -> ModalModel:
     )
 
 
+def check_modal_model(model: ModalModel) -> None:
+    """
+    Refuse a modal model that cannot be a structure's mass-normalised fixed-base modes.
+
+    Raises `ModelError` naming the array, the rule and the offending value. The arrays must
+    already have consistent shapes (N modes, n DOF rows).
+
+    Notes
+    -----
+    What the arrays must satisfy, for mass-normalised modes phi_j (phi_j^T M phi_k =
+    delta_jk over the free DOFs) and l_jd = phi_j^T M r_d, r_d the rigid-body vector of a
+    unit base translation along axis d, m_d = r_d^T M r_d the rigid-body mass:
+
+    - frequencies finite, positive, ascending, within `FREQUENCY_RANGE_HZ`;
+    - rigid-body masses finite and non-negative, the largest (the total mass) within
+      `TOTAL_MASS_RANGE_KG`;
+    - Bessel's inequality: the phi_j, padded with zeros at the supports, are M-orthonormal,
+      so the squared components l_jd of r_d on them sum to at most |r_d|_M^2:
+      sum_j l_jd^2 <= m_d for each axis (each effective mass is then at most m_d too);
+    - each mode once: orthonormal modes are linearly independent, so no two modes have the
+      same frequency, shape and participation (a duplicated mode);
+    - shapes finite and of sane magnitude, `MAX_SHAPE_SCALE`;
+    - participation consistent with the shapes: t_kd = sum_j phi_kj l_jd is the modes' share
+      of a rigid base translation along d at DOF k. With every mode, Phi Phi^T = M^-1 gives
+      t_d = r_d + M_ii^-1 M_ir r_r: 1 along the DOF's own axis and 0 across it for lumped
+      masses (measured 0.96-1.27 with consistent bar masses); a truncated set overshoots
+      (the first mode of a uniform cantilever alone gives 1.57 at its tip). Shapes scaled by
+      s scale t by s, and shapes that do not belong to the participation factors give t of
+      the order of sqrt(sum_j phi_kj^2 l_jd^2), far from 1: |t_kd| must not exceed
+      `MAX_MODAL_RIGID_SUM`.
+
+    Without a mass matrix nothing more can be checked: any invertible Phi and l obeying
+    Bessel's inequality are the modes of some positive definite mass matrix (M_ii = (Phi
+    Phi^T)^-1 for a complete set, with a support coupling M_ir chosen to match l). Readers
+    that have the mass matrix check phi^T M phi = I themselves (`check_mass_normalised`).
+
+    """
+    freq = np.asarray(model.frequencies_hz, dtype=float)
+    low, high = FREQUENCY_RANGE_HZ
+    if not np.all(np.isfinite(freq)) or np.any(freq <= 0) or np.any(np.diff(freq) < 0):
+        raise ModelError(f'frequencies_hz must be finite, positive and ascending, got '
+                         f'{show(freq[:4])}...')
+    if freq[0] < low or freq[-1] > high:
+        value = freq[0] if freq[0] < low else freq[-1]
+        raise ModelError(f'frequencies_hz must lie from {low:g} to {high:g} Hz, got '
+                         f'{value:.6g} Hz')
+    rigid = np.asarray(model.rigid_body_mass, dtype=float)
+    if not np.all(np.isfinite(rigid)) or np.any(rigid < 0) or not np.any(rigid > 0):
+        raise ModelError(f'rigid_body_mass must be finite and non-negative with a positive '
+                         f'axis, got {show(rigid)} [kg]')
+    total = float(rigid.max())
+    if not TOTAL_MASS_RANGE_KG[0] <= total <= TOTAL_MASS_RANGE_KG[1]:
+        raise ModelError(f'rigid_body_mass must be from {TOTAL_MASS_RANGE_KG[0]:g} to '
+                         f'{TOTAL_MASS_RANGE_KG[1]:g} kg, got {total:.6g} kg')
+    shapes = np.asarray(model.shapes, dtype=float)
+    participation = np.asarray(model.participation, dtype=float)
+    for name, values in (('shapes', shapes), ('participation', participation)):
+        if not np.all(np.isfinite(values)):
+            raise ModelError(f'{name} entries must be finite, got '
+                             f'{int(np.count_nonzero(~np.isfinite(values)))} NaN or inf')
+    effective = (participation ** 2).sum(axis=0)
+    over = effective > rigid * (1 + EFFECTIVE_MASS_TOLERANCE) + 1e-12 * total
+    if over.any():
+        axis = int(np.flatnonzero(over)[0])
+        raise ModelError(f'effective masses along {DIRECTIONS[axis]} must not exceed the '
+                         f'rigid-body mass {rigid[axis]:.6g} kg, got {effective[axis]:.6g} kg '
+                         '(shapes and masses in different units?)')
+    _check_distinct_modes(freq, shapes, participation)
+    scale = float(np.abs(shapes).max()) * np.sqrt(total)
+    if scale > MAX_SHAPE_SCALE:
+        raise ModelError(f'shapes must be at most {MAX_SHAPE_SCALE:g} / sqrt(total mass '
+                         f'{total:.6g} kg) in magnitude, got {scale / np.sqrt(total):.6g} '
+                         'kg^-1/2 (not mass-normalised?)')
+    rigid_sum = shapes @ participation                                   # t, (n_dof, 3)
+    worst = np.unravel_index(int(np.argmax(np.abs(rigid_sum))), rigid_sum.shape)
+    if abs(rigid_sum[worst]) > MAX_MODAL_RIGID_SUM:
+        k, d = worst
+        raise ModelError(
+            f"shapes and participation must be mass-normalised together: the modes' share "
+            f'of a rigid base translation along {DIRECTIONS[d]}, sum_j phi_kj l_jd, must be '
+            f'within +-{MAX_MODAL_RIGID_SUM:g} (1 with every mode of a lumped-mass model), '
+            f'got {rigid_sum[worst]:.4g} at node {int(model.dof_node_ids[k])} '
+            f'{DIRECTIONS[int(model.dof_axes[k])]}')
+    if len(model.name) > MAX_NAME_CHARS:
+        raise ModelError(f'name must be at most {MAX_NAME_CHARS} characters, got '
+                         f'{len(model.name)}')
+
+
+
+GENERALIZED_MASS_TOLERANCE = 1e-4
+"""Largest |phi^T M phi - I| entry accepted where a mass matrix allows the check [-] (files
+written in single precision carry about 1e-6)."""
+
+
+def check_mass_normalised(shapes, mass) -> None:
+    """
+    Refuse shapes that are not orthonormal in the mass matrix: phi^T M phi = I.
+
+    Parameters
+    ----------
+    shapes : (n, N) float
+        Mode shapes at every DOF of `mass`, in its units [mass^-1/2].
+    mass : (n, n) sparse or array
+        Mass matrix [mass].
+
+    """
+    shapes = np.asarray(shapes, dtype=float)
+    generalized = shapes.T @ np.asarray(mass @ shapes)
+    error = np.abs(generalized - np.eye(shapes.shape[1]))
+    if error.max(initial=0.0) > GENERALIZED_MASS_TOLERANCE:
+        j, k = np.unravel_index(int(np.argmax(error)), error.shape)
+        what = (f'generalised mass {generalized[j, j]:.6g} for mode {j + 1}' if j == k else
+                f'phi_{j + 1}^T M phi_{k + 1} = {generalized[j, k]:.3g}')
+        raise ModelError(f'shapes must be mass-normalised (phi^T M phi = I within '
+                         f'{GENERALIZED_MASS_TOLERANCE:g}), got {what}')
+
+
+def _check_distinct_modes(freq: np.ndarray, shapes: np.ndarray,
+                          participation: np.ndarray) -> None:
+    """Refuse two modes with the same frequency, shape and participation (not all zero)."""
+    for j in np.flatnonzero(np.diff(freq) == 0):
+        group = np.flatnonzero(freq == freq[j])
+        for a in group[group > j]:
+            same = (np.array_equal(shapes[:, j], shapes[:, a])
+                    and np.array_equal(participation[j], participation[a]))
+            if same and np.any(shapes[:, j] != 0):
+                raise ModelError(f'modes must each appear once (mass-orthonormal modes are '
+                                 f'independent), got mode {a + 1} equal to mode {j + 1} '
+                                 f'({freq[j]:.6g} Hz)')
+    # Different frequencies, same shape: two eigenvectors of different eigenvalues are
+    # M-orthogonal, so they cannot coincide at every stored DOF unless both vanish there.
+    columns = {}
+    for j in range(shapes.shape[1]):
+        column = shapes[:, j]
+        if not np.any(column != 0):
+            continue
+        key = column.tobytes()
+        if key in columns and freq[columns[key]] != freq[j]:
+            raise ModelError(f'shapes must differ between modes (M-orthogonal modes), got '
+                             f'mode {j + 1} ({freq[j]:.6g} Hz) with the shape of mode '
+                             f'{columns[key] + 1} ({freq[columns[key]]:.6g} Hz)')
+        columns.setdefault(key, j)
+
+
 @dataclass(frozen=True)
 class ModeSelection:
     """
@@ -191,24 +363,33 @@ class ModeSelection:
 
 
 def parse_mode_spec(text: str) -> str | list[int]:
-    """Read 'all', 'auto' or a list of 1-based mode numbers ('1-5,7,8') from text."""
+    """
+    Read 'all', 'auto' or a list of 1-based mode numbers ('1-5,7,8') from text.
+
+    Refused with an `InputError`: text over `MAX_MODE_SPEC_CHARS`, a number above
+    `MAX_MODE_NUMBERS`, a list expanding to more than `MAX_MODE_NUMBERS` numbers.
+    """
+    if len(text) > MAX_MODE_SPEC_CHARS:
+        raise InputError(f'modes must be at most {MAX_MODE_SPEC_CHARS} characters, got '
+                         f'{len(text)} characters')
     spec = text.strip().lower()
     if spec in ('', 'all', 'auto'):
         return spec or 'all'
     numbers: list[int] = []
-    try:
-        for part in spec.split(','):
-            first, _, last = part.partition('-')
-            span = range(int(first), int(last or first) + 1)
-            if len(numbers) + len(span) > MAX_MODE_NUMBERS:
-                raise InputError(f'modes must list at most {MAX_MODE_NUMBERS} mode numbers, '
-                                 f'got {show(text[:40] + "..." if len(text) > 40 else text)}')
-            numbers.extend(span)
-    except InputError:
-        raise
-    except ValueError:
-        raise InputError("modes must be 'all', 'auto' or 1-based mode numbers like '1-5,7', "
-                         f'got {show(text)}') from None
+    for part in spec.split(','):
+        first, _, last = part.partition('-')
+        try:
+            low, high = int(first), int(last or first)
+        except ValueError:
+            raise InputError("modes must be 'all', 'auto' or 1-based mode numbers like "
+                             f"'1-5,7', got {show(text)}") from None
+        if not (1 <= low <= MAX_MODE_NUMBERS and 1 <= high <= MAX_MODE_NUMBERS):
+            raise InputError(f'modes must be 1-based mode numbers from 1 to {MAX_MODE_NUMBERS}, '
+                             f'got {show(part.strip())}')
+        if len(numbers) + max(0, high - low + 1) > MAX_MODE_NUMBERS:
+            raise InputError(f'modes must list at most {MAX_MODE_NUMBERS} mode numbers, got '
+                             f'{show(text[:40] + "..." if len(text) > 40 else text)}')
+        numbers.extend(range(low, high + 1))
     return numbers
 
 

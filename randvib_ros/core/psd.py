@@ -14,6 +14,14 @@ from randvib_ros.core.units import STANDARD_GRAVITY, g2_to_accel_psd
 OCTAVE_DB = 10 * np.log10(2.0)
 """Decibels per octave of a unit power-law exponent (S ~ f^1 rises 3.01 dB/oct)."""
 
+MAX_BREAKPOINTS = 500
+"""Most breakpoints a PSD may have [-]: a 1/48-octave table over 20-2000 Hz has 320. Each
+sloped segment costs an evaluation about 25 us (200 000 made one take 4.8 s)."""
+
+MAX_BREAKPOINT_CHARS = 32_768
+"""Longest inline breakpoint text 'F:S,F:S,...' [characters]: `MAX_BREAKPOINTS` pairs of
+full-precision numbers."""
+
 
 @dataclass(frozen=True)
 class PsdSpec:
@@ -44,6 +52,9 @@ class PsdSpec:
         if freq.ndim != 1 or freq.shape != level.shape or len(freq) < 2:
             raise InputError('psd must have at least two breakpoints with one level each, got '
                              f'{freq.size} frequencies and {level.size} levels')
+        if len(freq) > MAX_BREAKPOINTS:
+            raise InputError(f'psd must have at most {MAX_BREAKPOINTS} breakpoints, got '
+                             f'{len(freq)}')
         bad = ~np.isfinite(freq) | (freq <= 0)
         if bad.any():
             raise InputError('psd frequency must be finite and positive [Hz], '
@@ -156,6 +167,12 @@ def preset_psd(name: str) -> PsdSpec:
 
 def parse_breakpoints(text: str, unit: str = 'g2') -> PsdSpec:
     """Read inline breakpoints 'F:S,F:S,...' ([Hz] and [g^2/Hz] or [(m/s^2)^2/Hz])."""
+    if len(text) > MAX_BREAKPOINT_CHARS:
+        raise InputError(f'psd breakpoints must be at most {MAX_BREAKPOINT_CHARS} characters, '
+                         f'got {len(text)}')
+    if text.count(',') >= MAX_BREAKPOINTS:
+        raise InputError(f'psd must have at most {MAX_BREAKPOINTS} breakpoints, got '
+                         f'{text.count(",") + 1}')
     try:
         pairs = [item.split(':') for item in text.split(',')]
         freq, level = zip(*[(float(f), float(s)) for f, s in pairs])

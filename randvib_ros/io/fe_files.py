@@ -31,6 +31,7 @@ import scipy.sparse as sp
 from randvib_ros.core.errors import ModelError
 from randvib_ros.core.extraction import SYMMETRY_TOLERANCE, check_fe_model, matrix_asymmetry
 from randvib_ros.core.truss import FeModel
+from randvib_ros.io import input_files
 from randvib_ros.io.unit_systems import UnitSystem, parse_unit_system
 
 FORMAT = 'randvib-fe'
@@ -41,9 +42,9 @@ MATRIX_SUFFIXES = ('.mtx', '.npz')
 
 
 def is_fe_source(path) -> bool:
-    """True for a folder holding a manifest, or a manifest file."""
+    """True for a folder holding a manifest (of any file type: the reader checks), or one."""
     path = os.fspath(path)
-    return (os.path.isdir(path) and os.path.isfile(os.path.join(path, MANIFEST))) or (
+    return (os.path.isdir(path) and os.path.lexists(os.path.join(path, MANIFEST))) or (
         os.path.basename(path) == MANIFEST)
 
 
@@ -56,14 +57,8 @@ def manifest_path(path) -> str:
 def read_manifest(path) -> tuple[dict, UnitSystem, dict[str, str]]:
     """The manifest, its unit system and the paths of its files ('stiffness', 'mass', 'dofs')."""
     manifest = manifest_path(path)
-    if not os.path.isfile(manifest):
-        raise ModelError(f'FE model manifest must exist, got no file {manifest!r}')
-    try:
-        with open(manifest, encoding='utf-8') as stream:
-            header = json.load(stream)
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ModelError(f'FE model manifest must be JSON, got {type(exc).__name__} '
-                         f'({str(exc).splitlines()[0]}) in {manifest}') from None
+    header = input_files.parse_json(
+        input_files.read_input(manifest, input_files.FE_MANIFEST), 'FE model manifest', manifest)
     if not isinstance(header, dict) or header.get('format') != FORMAT:
         found = header.get('format') if isinstance(header, dict) else header
         raise ModelError(f'FE model manifest format must be {FORMAT!r}, got {found!r} in '
@@ -138,25 +133,26 @@ def read_fe_model(path) -> FeModel:
 def read_matrix(path) -> sp.csr_matrix:
     """A sparse matrix from Matrix Market (.mtx) or scipy.sparse / dense NumPy (.npz)."""
     name = os.path.basename(os.fspath(path))
-    if not os.path.isfile(path):
-        raise ModelError(f'matrix file must exist, got no file {os.fspath(path)!r}')
     suffix = os.path.splitext(name)[1].lower()
     if suffix not in MATRIX_SUFFIXES:
         raise ModelError(f'matrix file must be .mtx or .npz, got {name!r}')
     try:
         if suffix == '.mtx':
-            matrix = scipy.io.mmread(path)
+            with input_files.open_input(path, input_files.MATRIX_FILE) as stream:
+                matrix = scipy.io.mmread(stream)
         else:
-            with np.load(path, allow_pickle=False) as archive:
-                files = set(archive.files)
-            if 'format' in files:
-                matrix = sp.load_npz(path)
-            elif len(files) == 1:
-                with np.load(path, allow_pickle=False) as archive:
-                    matrix = np.asarray(archive[files.pop()])
-            else:
-                raise ModelError(f'matrix file must hold a scipy.sparse matrix (save_npz) or '
-                                 f'one dense array, got arrays {sorted(files)} in {name}')
+            with input_files.open_input(path, input_files.MATRIX_FILE) as stream:
+                with input_files.npz_archive(stream, input_files.MATRIX_FILE, path) as archive:
+                    members = set(archive.files)
+                    matrix = (np.asarray(archive[next(iter(members))]) if len(members) == 1
+                              else None)
+                if 'format' in members:
+                    stream.seek(0)
+                    matrix = sp.load_npz(stream)
+                elif matrix is None:
+                    raise ModelError(f'matrix file must hold a scipy.sparse matrix (save_npz) '
+                                     f'or one dense array, got arrays {sorted(members)} in '
+                                     f'{name}')
     except ModelError:
         raise
     except (ValueError, OSError, EOFError, KeyError, IndexError, zipfile.BadZipFile) as exc:
@@ -176,15 +172,8 @@ def read_matrix(path) -> sp.csr_matrix:
 def read_dof_map(path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(node ids, axes 0..5, grounded mask) from a ``node_id,component,grounded`` CSV."""
     name = os.path.basename(os.fspath(path))
-    if not os.path.isfile(path):
-        raise ModelError(f'DOF map must exist, got no file {os.fspath(path)!r}')
-    try:
-        with open(path, encoding='utf-8') as stream:
-            head = stream.readline().strip().replace(' ', '')
-            body = stream.read()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ModelError(f'DOF map must be readable text, got {type(exc).__name__} in '
-                         f'{name}') from None
+    head, _, body = input_files.read_text(path, input_files.DOF_MAP).partition('\n')
+    head = head.strip().replace(' ', '')
     if head != DOF_HEADER:
         raise ModelError(f'DOF map must start with the header {DOF_HEADER!r}, got {head!r} in '
                          f'{name}')

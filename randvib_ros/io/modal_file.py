@@ -58,8 +58,9 @@ import zipfile
 import numpy as np
 
 from randvib_ros import __version__
-from randvib_ros.core.errors import ModelError
-from randvib_ros.core.modal import ModalModel
+from randvib_ros.core.errors import ModelError, show
+from randvib_ros.core.modal import ModalModel, check_modal_model
+from randvib_ros.io import input_files
 from randvib_ros.io.unit_systems import parse_unit_system
 
 FORMAT = 'randvib-modal'
@@ -75,6 +76,9 @@ PARTICIPATION_CONVENTION = (
     'l[j, d] = phi_j^T M r_d, r_d the rigid-body vector of a unit base translation along '
     'basic axis d (x, y, z); for a base input along unit vector e, l_j . e; effective mass '
     'l[j, d]^2 [kg]')
+
+HEADER_NPY_BYTES = 4 * input_files.MAX_JSON_BYTES + 4096
+"""Largest stored `header` array [B]: the JSON limit in UCS-4 characters and the .npy header."""
 
 _ARRAYS = ('frequencies_hz', 'shapes', 'dof_node_ids', 'dof_axes', 'participation',
            'rigid_body_mass', 'damping_ratio')
@@ -136,6 +140,7 @@ def write_modal_file(model: ModalModel, path, *, completeness: dict | None = Non
         path += SUFFIX
     arrays = modal_arrays(model)
     _check_arrays(arrays, path)
+    _checked(model, path)
     base = dict(getattr(model, 'provenance', None) or {})
     header = {
         'format': FORMAT,
@@ -179,15 +184,17 @@ def read_modal_header(path) -> dict:
     return _open(path)[0]
 
 
-def read_modal_file(path, source: str | None = None, verify_hash: bool = True) -> ModalModel:
+def read_modal_file(path, source: str | None = None, verify_hash: bool = True,
+                    kind: input_files.FileKind = input_files.MODAL_FILE) -> ModalModel:
     """
     Load and validate a native modal file; raise `ModelError` naming what is wrong.
 
     The returned model's `provenance` holds the header (less the arrays) and its `source`
     is `source` (default: the path). `verify_hash` False skips recomputing the SHA-256 (for
-    the package's own cache files: the archive's CRC-32 still catches damaged bytes).
+    the package's own cache files, read as `kind` `input_files.MODAL_CACHE`: the archive's
+    CRC-32 still catches damaged bytes).
     """
-    header, arrays = _open(path)
+    header, arrays = _open(path, kind)
     name = os.path.basename(os.fspath(path))
     _check_arrays(arrays, name)
     digest = content_hash(arrays) if verify_hash else header.get('content_sha256')
@@ -200,7 +207,7 @@ def read_modal_file(path, source: str | None = None, verify_hash: bool = True) -
     provenance.update(header.get('provenance') or {})
     provenance['content_sha256'] = digest
     provenance['file'] = os.fspath(path)
-    return ModalModel(
+    model = ModalModel(
         frequencies_hz=arrays['frequencies_hz'],
         shapes=arrays['shapes'],
         dof_node_ids=arrays['dof_node_ids'],
@@ -212,51 +219,64 @@ def read_modal_file(path, source: str | None = None, verify_hash: bool = True) -
         damping_ratio=arrays.get('damping_ratio'),
         provenance=provenance,
     )
+    _checked(model, name)
+    _check_header(header, model, name)
+    return model
 
 
 def is_modal_file(path) -> bool:
     """True when `path` is an .npz archive whose header names the native format."""
     try:
-        with np.load(path, allow_pickle=False) as archive:
-            if 'header' not in archive.files:
-                return False
-            return json.loads(str(archive['header'])).get('format') == FORMAT
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError):
+        return _read_header(path, arrays=False)[0].get('format') == FORMAT
+    except ModelError:
         return False
 
 
-def _open(path) -> tuple[dict, dict]:
+def _read_header(path, kind: input_files.FileKind = input_files.MODAL_FILE,
+                 arrays: bool = True) -> tuple[dict, dict]:
+    """The parsed JSON header and (unless `arrays` is False) the arrays, not yet validated."""
     name = os.path.basename(os.fspath(path))
-    if not os.path.isfile(path):
-        raise ModelError(f'modal file must exist, got no file {os.fspath(path)!r}')
-    try:
-        with np.load(path, allow_pickle=False) as archive:
-            files = set(archive.files)
-            if 'header' not in files:
-                raise ModelError(f'modal file must hold a header, got arrays {sorted(files)} '
-                                 f'in {name}')
-            header = json.loads(str(archive['header']))
-            arrays = {k: archive[k] for k in _ARRAYS if k in files}
-    except ModelError:
-        raise
-    except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as exc:
-        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise ModelError(f'modal file must be a complete .npz archive, got a truncated or '
-                         f'damaged file {name} ({reason})') from None
-    if not isinstance(header, dict) or header.get('format') != FORMAT:
-        found = header.get('format') if isinstance(header, dict) else header
-        raise ModelError(f'modal file format must be {FORMAT!r}, got {found!r} in {name}')
+    with input_files.open_npz(path, kind) as archive:
+        members = set(archive.files)
+        if 'header' not in members:
+            raise ModelError(f'modal file must hold a header, got arrays {sorted(members)} '
+                             f'in {name}')
+        size = archive.zip.getinfo('header.npy').file_size
+        if size > HEADER_NPY_BYTES:
+            raise ModelError(f'modal file header must be at most '
+                             f'{input_files.MAX_JSON_BYTES} B of JSON, got a {size} B header '
+                             f'array in {name}')
+        try:
+            text = str(archive['header'])
+            stored = {k: archive[k] for k in _ARRAYS if k in members and arrays}
+        except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as exc:
+            reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise ModelError(f'modal file must be a complete .npz archive, got a truncated or '
+                             f'damaged file {name} ({reason})') from None
+    header = input_files.parse_json(text, 'modal file header', name)
+    if not isinstance(header, dict):
+        raise ModelError(f'modal file header must be a JSON object, got '
+                         f'{type(header).__name__} in {name}')
+    return header, stored
+
+
+def _open(path, kind: input_files.FileKind = input_files.MODAL_FILE) -> tuple[dict, dict]:
+    name = os.path.basename(os.fspath(path))
+    header, arrays = _read_header(path, kind)
+    if header.get('format') != FORMAT:
+        raise ModelError(f'modal file format must be {FORMAT!r}, got '
+                         f'{show(header.get("format"))} in {name}')
     version = header.get('version')
     if not isinstance(version, int) or not 1 <= version <= VERSION:
         raise ModelError(f'modal file version must be an integer from 1 to {VERSION}, got '
-                         f'{version!r} in {name}')
+                         f'{show(version)} in {name}')
     units = header.get('units')
     if not isinstance(units, dict):
         raise ModelError(f'modal file must state its units, got none in {name}')
     for key, unit in UNITS.items():
         if units.get(key) != unit:
             raise ModelError(f'modal file units of {key} must be {unit!r}, got '
-                             f'{units.get(key)!r} in {name}')
+                             f'{show(units.get(key))} in {name}')
     missing = [k for k in _ARRAYS[:-1] if k not in arrays]
     if missing:
         raise ModelError(f'modal file must hold the arrays {", ".join(missing)}, got none in '
@@ -265,7 +285,7 @@ def _open(path) -> tuple[dict, dict]:
 
 
 def _check_arrays(arrays: dict, name: str) -> None:
-    """Shapes, dtypes, finiteness and physical sense of the arrays."""
+    """Shapes, dtypes and finiteness of the arrays, one row per (node, axis)."""
     freq = arrays['frequencies_hz']
     shapes = arrays['shapes']
     if freq.ndim != 1 or len(freq) == 0:
@@ -293,9 +313,6 @@ def _check_arrays(arrays: dict, name: str) -> None:
         if bad.any():
             raise ModelError(f'{key} entries must be finite, got {int(bad.sum())} NaN or inf '
                              f'in {name}')
-    if np.any(freq <= 0) or np.any(np.diff(freq) < 0):
-        raise ModelError(f'frequencies_hz must be positive and ascending, got '
-                         f'{freq[:4].tolist()}... in {name}')
     axes = arrays['dof_axes']
     if np.any((axes < 0) | (axes > 2)):
         raise ModelError(f'dof_axes must be 0, 1 or 2 (x, y, z), got {int(axes.max())} in {name}')
@@ -305,19 +322,34 @@ def _check_arrays(arrays: dict, name: str) -> None:
         if repeated:
             raise ModelError(f'each (node, axis) must appear once in the rows of shapes, got '
                              f'{repeated} repeated in {name}')
-    rigid = arrays['rigid_body_mass']
-    if np.any(rigid < 0) or not np.any(rigid > 0):
-        raise ModelError(f'rigid_body_mass must be non-negative with a positive axis, got '
-                         f'{rigid.tolist()} [kg] in {name}')
-    effective = (arrays['participation'] ** 2).sum(axis=0)
-    over = effective > rigid * (1 + 1e-6) + 1e-12 * rigid.max()
-    if over.any():
-        axis = int(np.flatnonzero(over)[0])
-        raise ModelError(f'effective masses along {"xyz"[axis]} must not exceed the rigid-body '
-                         f'mass {rigid[axis]:.6g} kg, got {effective[axis]:.6g} kg in {name} '
-                         '(shapes and masses in different units?)')
     if 'damping_ratio' in arrays:
         damping = arrays['damping_ratio']
         if np.any((damping < 0) | (damping >= 1)):
             raise ModelError(f'damping_ratio must be in [0, 1), got {damping.min():.3g} .. '
                              f'{damping.max():.3g} in {name}')
+
+
+def _check_header(header: dict, model: ModalModel, name: str) -> None:
+    """The header's counts, total mass and name must describe the arrays they came with."""
+    counts = {'mode_count': model.mode_count, 'dof_count': len(model.dof_node_ids)}
+    for key, count in counts.items():
+        value = header.get(key)
+        if type(value) is not int or value != count:
+            raise ModelError(f"{key} must equal the arrays' {count}, got {show(value)} in "
+                             f'{name}')
+    total = header.get('total_mass_kg')
+    if (type(total) not in (int, float) or not total > 0
+            or not np.isclose(total, model.total_mass, rtol=1e-9, atol=0)):
+        raise ModelError(f'total_mass_kg must be positive and equal max(rigid_body_mass) '
+                         f'{model.total_mass:.9g} kg, got {show(total)} in {name}')
+    if not isinstance(header.get('name', ''), str):
+        raise ModelError(f'name must be text, got {type(header["name"]).__name__} in {name}')
+
+
+def _checked(model: ModalModel, name: str) -> ModalModel:
+    """`model` after `check_modal_model`, its refusal naming the file."""
+    try:
+        check_modal_model(model)
+    except ModelError as exc:
+        raise ModelError(f'{exc} in {name}') from None
+    return model

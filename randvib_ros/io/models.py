@@ -40,10 +40,10 @@ from randvib_ros.core.extraction import (
     extract_modes,
     warn_if_incomplete,
 )
-from randvib_ros.core.modal import ModalModel, solve_modes
+from randvib_ros.core.modal import ModalModel, check_modal_model, solve_modes
 from randvib_ros.core.psd import preset_psd
 from randvib_ros.core.truss import FeModel, assemble_truss, paper_truss
-from randvib_ros.io import fe_files, modal_file, op2
+from randvib_ros.io import fe_files, input_files, modal_file, op2
 from randvib_ros.io.psd_files import DEFAULT_PSD
 
 try:
@@ -152,7 +152,7 @@ def cache_path(path: str, options: dict) -> str:
     _, _, files = fe_files.read_manifest(path)
     stats = []
     for item in [fe_files.manifest_path(path), *files.values()]:
-        if not os.path.isfile(item):
+        if not os.path.exists(item):                 # its reader checks what it is
             raise ModelError(f'FE model file must exist, got no file {item!r}')
         info = os.stat(item)
         stats.append([os.path.abspath(item), info.st_size, info.st_mtime_ns])
@@ -174,8 +174,11 @@ def extract_fe_model(path: str, source: str, options: dict) -> tuple[ModalModel,
     except ModelError as exc:
         raise ModelError(f'{exc} in {fe_files.manifest_path(path)}') from None
     header, units, files = fe_files.read_manifest(path)
-    hashes = {os.path.basename(f): op2.file_sha256(f)
-              for f in [fe_files.manifest_path(path), *files.values()]}
+    kinds = {'stiffness': input_files.MATRIX_FILE, 'mass': input_files.MATRIX_FILE,
+             'dofs': input_files.DOF_MAP}
+    hashes = {os.path.basename(f): input_files.file_sha256(f, kind) for f, kind in
+              [(fe_files.manifest_path(path), input_files.FE_MANIFEST),
+               *((files[key], kinds[key]) for key in files)]}
     provenance = {
         'format': 'FE matrices',
         'method': extraction.method,
@@ -189,6 +192,10 @@ def extract_fe_model(path: str, source: str, options: dict) -> tuple[ModalModel,
         'completeness': extraction.completeness.to_dict(),
     }
     model = dataclasses.replace(extraction.model, provenance=provenance)
+    try:
+        check_modal_model(model)
+    except ModelError as exc:
+        raise ModelError(f'{exc} in {fe_files.manifest_path(path)}') from None
     return model, provenance
 
 
@@ -200,7 +207,8 @@ def _load_fe_modes(path: str, source: str, options: dict) -> ModalModel:
     cached = cache_path(path, _jsonable(options))
     if os.path.isfile(cached):
         try:
-            model = modal_file.read_modal_file(cached, source=source, verify_hash=False)
+            model = modal_file.read_modal_file(cached, source=source, verify_hash=False,
+                                               kind=input_files.MODAL_CACHE)
         except ModelError as exc:
             warnings.warn(f'cached modal file ignored and rebuilt: {exc}', stacklevel=3)
         else:

@@ -26,7 +26,6 @@ then the values (trailer word 4: 1 single, 2 double precision).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-import hashlib
 import os
 import warnings
 
@@ -34,7 +33,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from randvib_ros.core.errors import ModelError
-from randvib_ros.core.modal import ModalModel
+from randvib_ros.core.modal import ModalModel, check_mass_normalised, check_modal_model
+from randvib_ros.io import input_files
 from randvib_ros.io.unit_systems import UnitSystem, mass_unit_system, parse_unit_system
 
 EIGENVECTOR_TABLES = ('BOPHIG', 'BOUGV1', 'OUGV1')
@@ -137,13 +137,7 @@ def read_blocks(path) -> tuple[str, list[DataBlock], str]:
     Raises `ModelError` for a missing, truncated or non-OP2 file.
     """
     name = os.path.basename(os.fspath(path))
-    try:
-        with open(path, 'rb') as stream:
-            data = stream.read()
-    except FileNotFoundError:
-        raise ModelError(f'OP2 file must exist, got no file {os.fspath(path)!r}') from None
-    except OSError as exc:
-        raise ModelError(f'OP2 file must be readable, got {exc.strerror} for {name}') from None
+    data = input_files.read_input(path, input_files.OP2_FILE)
     if len(data) < 8:
         raise ModelError(f'OP2 file must start with a NASTRAN header, got {len(data)} bytes in '
                          f'{name}')
@@ -483,9 +477,9 @@ def op2_units(modes: Op2Modes, path, units: str | None = None, mass_unit: str | 
         stem = os.path.splitext(os.fspath(path))[0]
         for suffix in BULK_SUFFIXES:
             for candidate in (stem + suffix, stem + suffix.upper()):
-                if os.path.isfile(candidate):
-                    with open(candidate, encoding='latin-1') as stream:
-                        found = bulk_params(stream)
+                if os.path.exists(candidate):            # its reader checks what it is
+                    found = bulk_params(input_files.read_text(
+                        candidate, input_files.BULK_FILE, 'latin-1').splitlines())
                     if found:
                         params = {**found, **params}
                         origin = os.path.basename(candidate)
@@ -568,6 +562,12 @@ def op2_modal_model(path, *, units: str | None = None, mass_unit: str | None = N
         mass_matrix = modes.mass_matrix
     vectors = modes.eigenvectors                                 # (n_points, 6, N)
     n_modes = vectors.shape[2]
+    gset = _gset_vectors(modes)
+    if mass_matrix is not None and mass_matrix.shape == (gset.shape[0], gset.shape[0]):
+        try:
+            check_mass_normalised(gset, mass_matrix)
+        except ModelError as exc:
+            raise ModelError(f'{exc} in {name}') from None
     if modes.mpfacs is not None and modes.rbmass is not None:
         participation = modes.mpfacs[:3].T.copy()
         rigid_body_mass = np.diag(modes.rbmass)[:3].copy()
@@ -587,7 +587,6 @@ def op2_modal_model(path, *, units: str | None = None, mass_unit: str | None = N
                                   f'MEFMASS/MEFWTS ratio {ratio:.6g} in {name}: check the '
                                   'units', stacklevel=2)
     elif mass_matrix is not None:
-        gset = _gset_vectors(modes)
         if mass_matrix.shape != (gset.shape[0], gset.shape[0]):
             raise ModelError(f'mass matrix must be {gset.shape[0]} x {gset.shape[0]} (the '
                              f'g-set of the eigenvectors: 6 per grid, 1 per scalar point), '
@@ -628,9 +627,9 @@ def op2_modal_model(path, *, units: str | None = None, mass_unit: str | None = N
         'subcase': int(modes.subcase),
         'mode_numbers': [int(m) for m in modes.mode_numbers[order]],
         'source_units': {**system.to_dict(), 'from': origin},
-        'input_sha256': {name: file_sha256(path)},
+        'input_sha256': {name: input_files.file_sha256(path, input_files.OP2_FILE)},
     }
-    return ModalModel(
+    model = ModalModel(
         frequencies_hz=modes.frequencies_hz[order],
         shapes=shapes[keep][:, order] / root,
         dof_node_ids=rows_node[keep],
@@ -641,6 +640,11 @@ def op2_modal_model(path, *, units: str | None = None, mass_unit: str | None = N
         source=source if source is not None else os.fspath(path),
         provenance=provenance,
     )
+    try:
+        check_modal_model(model)
+    except ModelError as exc:
+        raise ModelError(f'{exc} in {name}') from None
+    return model
 
 
 def _gset_vectors(modes: Op2Modes) -> np.ndarray:
@@ -654,12 +658,3 @@ def _gset_rigid(modes: Op2Modes) -> np.ndarray:
     """(n_g, 3) rigid-body translations along basic x, y, z in g-set order."""
     parts = [np.eye(6, 3) if t == 1 else np.zeros((1, 3)) for t in modes.point_types]
     return np.concatenate(parts, axis=0)
-
-
-def file_sha256(path) -> str:
-    """SHA-256 (hex) of a file's bytes, read in 1 MiB blocks."""
-    digest = hashlib.sha256()
-    with open(path, 'rb') as stream:
-        for block in iter(lambda: stream.read(1 << 20), b''):
-            digest.update(block)
-    return digest.hexdigest()

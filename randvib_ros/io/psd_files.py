@@ -3,12 +3,33 @@
 from __future__ import annotations
 
 import csv
+import io
 import os
 
 from randvib_ros.core.errors import InputError, show
 from randvib_ros.core.psd import PRESET_NAMES, PsdSpec, make_psd, parse_breakpoints, preset_psd
+from randvib_ros.io import input_files
 
 DEFAULT_PSD = 'paper'
+
+
+def is_breakpoint_text(text: str) -> bool:
+    """
+    Whether a `psd` value is inline breakpoints 'F:S,F:S' rather than a file path.
+
+    Decided by the text alone (a ':' and neither a path separator nor a '.csv' ending), never
+    by looking at the file system, so that the answer says nothing about which files exist.
+    """
+    text = text.strip()
+    return ':' in text and os.sep not in text and not text.lower().endswith('.csv')
+
+
+def psd_file_path(spec: str) -> str | None:
+    """The file path a `psd` value names, or None for a preset or inline breakpoints."""
+    text = spec.strip()
+    if text in PRESET_NAMES or is_breakpoint_text(text):
+        return None
+    return text
 
 
 def resolve_psd(spec: str, unit: str = 'g2') -> PsdSpec:
@@ -20,7 +41,7 @@ def resolve_psd(spec: str, unit: str = 'g2') -> PsdSpec:
     text = spec.strip()
     if text in PRESET_NAMES:
         return preset_psd(text)
-    if ':' in text and not os.path.exists(text):
+    if is_breakpoint_text(text):
         return parse_breakpoints(text, unit)
     if os.path.exists(text):
         return read_psd_csv(text, unit)
@@ -32,14 +53,16 @@ def read_psd_csv(path: str, unit: str = 'g2') -> PsdSpec:
     """
     Read a two-column CSV of frequency [Hz] and level; a non-numeric header row is skipped.
 
-    Comment lines start with '#'.
+    Comment lines start with '#'. The file is opened as `input_files.PSD_FILE` (a regular
+    file of at most 1 MiB).
     """
     freq, level = [], []
+    text = input_files.read_text(path, input_files.PSD_FILE)
     try:
-        with open(path, newline='') as handle:
-            rows = [r for r in csv.reader(handle) if r and not r[0].lstrip().startswith('#')]
-    except OSError as exc:
-        raise InputError(f'psd file must be readable, got {show(path)} ({exc.strerror})') from None
+        rows = [r for r in csv.reader(io.StringIO(text, newline=''))
+                if r and not r[0].lstrip().startswith('#')]
+    except csv.Error as exc:                     # a NUL byte, a field over 128 kB
+        raise InputError(f'psd file must be a CSV table, got {exc} in {path}') from None
     for number, row in enumerate(rows, start=1):
         try:
             f, s = float(row[0]), float(row[1])
