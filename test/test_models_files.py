@@ -1,6 +1,7 @@
 """Native modal files and FE-matrix folders: round trips, the paper truss to 1e-9, the cache."""
 
 import argparse
+import dataclasses
 import json
 import os
 import time
@@ -208,3 +209,34 @@ def test_callers_that_know_their_psd_solve_up_to_its_cutoff(tmp_path):
                        'nx_rod_tipmass_sol103', 'pn_mwe_s-solution_1.op2')
     for other in (op2, DEFAULT_MODEL):
         assert load_model(other, default_cutoff_hz=cutoff) is load_model(other)
+
+
+def test_a_file_changed_on_disk_is_read_again(tmp_path, builtin, psd):
+    # The cache was keyed by path: after the file changed, the node served the old model
+    # while the command line read the new one. It is keyed on the files' identity now.
+    path = str(tmp_path / 'structure.npz')
+    modal_file.write_modal_file(builtin, path)
+    first = load_model(path)
+    assert load_model(path) is first                           # unchanged: not read again
+    stiffer = dataclasses.replace(builtin, frequencies_hz=builtin.frequencies_hz * 1.1)
+    modal_file.write_modal_file(stiffer, path)
+    second = load_model(path)
+    assert second is not first
+    np.testing.assert_array_equal(second.frequencies_hz, stiffer.frequencies_hz)
+    assert modal_file.model_hash(second) != modal_file.model_hash(first)
+    assert _sigma(second, psd) != _sigma(first, psd)
+    # The same bytes written again (a new inode and mtime) are read again, same numbers.
+    modal_file.write_modal_file(stiffer, path)
+    third = load_model(path)
+    assert third is not second and modal_file.model_hash(third) == modal_file.model_hash(second)
+
+
+def test_an_fe_folder_changed_on_disk_is_solved_again(tmp_path, builtin):
+    folder = tmp_path / 'fe'
+    fe = load_fe_model(DEFAULT_MODEL)
+    fe_files.write_fe_model(fe, folder, 'npz')
+    first = load_model(str(folder), cutoff_hz=float('inf'))
+    fe_files.write_fe_model(dataclasses.replace(fe, stiffness=fe.stiffness * 4.0), folder, 'npz')
+    second = load_model(str(folder), cutoff_hz=float('inf'))
+    np.testing.assert_allclose(second.frequencies_hz, 2 * first.frequencies_hz, rtol=1e-9)
+    assert load_fe_model(str(folder)).stiffness.sum() == pytest.approx(4 * fe.stiffness.sum())

@@ -34,7 +34,7 @@ import warnings
 
 import numpy as np
 
-from randvib_ros.core.errors import InputError, ModelError
+from randvib_ros.core.errors import InputError, ModelError, RandvibError
 from randvib_ros.core.extraction import (
     Completeness,
     extract_modes,
@@ -71,9 +71,44 @@ OPTION_KEYS = ('cutoff_hz', 'max_modes', 'nodes', 'cache', 'units', 'mass_unit',
                'subcase', 'mass_matrix')
 
 
-@functools.lru_cache(maxsize=8)
+def source_stamp(source: str) -> tuple:
+    """
+    The version of the files a model source reads: path, device, inode, size and mtime.
+
+    () for a built-in model. A file that cannot be stat'ed counts with None (its loader
+    reports why). Caches keyed on it read a changed file again.
+    """
+    if source.startswith(BUILTIN_PREFIX):
+        return ()
+    path, options = split_source(source)
+    paths = [path]
+    if fe_files.is_fe_source(path):
+        paths = [fe_files.manifest_path(path)]
+        with contextlib.suppress(RandvibError):          # a broken manifest: the load says
+            paths += list(fe_files.read_manifest(path)[2].values())
+    elif os.path.splitext(path)[1].lower() == '.op2':
+        stem = os.path.splitext(path)[0]
+        paths += [stem + suffix for suffix in op2.BULK_SUFFIXES + tuple(
+            s.upper() for s in op2.BULK_SUFFIXES)]
+        paths += [options['mass_matrix']] if options.get('mass_matrix') else []
+    return tuple((item, *_identity(item)) for item in paths)
+
+
+def _identity(path: str) -> tuple:
+    try:
+        return input_files.file_identity(path)
+    except OSError:
+        return (None,)
+
+
 def load_fe_model(source: str) -> FeModel:
     """The FE matrices (SI) of a built-in structure or an FE-matrix folder or manifest."""
+    return _load_fe_model(source, source_stamp(source))
+
+
+@functools.lru_cache(maxsize=8)
+def _load_fe_model(source: str, stamp: tuple) -> FeModel:
+    """`load_fe_model` once per version (`stamp`) of the source's files."""
     if source.startswith(BUILTIN_PREFIX):
         return assemble_truss(_BUILTINS[_builtin_name(source)]())
     path, _ = split_source(source)
@@ -83,18 +118,27 @@ def load_fe_model(source: str) -> FeModel:
     return fe_files.read_fe_model(path)
 
 
-@functools.lru_cache(maxsize=8)
 def load_model(source: str = DEFAULT_MODEL, *, default_cutoff_hz: float = DEFAULT_CUTOFF_HZ,
                **options) -> ModalModel:
     """
-    The fixed-base modal model of `source` (see the module docstring), once per process.
+    The fixed-base modal model of `source` (see the module docstring).
 
-    Keyword options override those in the source string. A keyword `cutoff_hz` (or
-    `max_modes`) applies only where modes are computed, an FE-matrix source, and is ignored
-    for the others; options written in the source string must suit its kind.
+    Read once per version of its files (`source_stamp`: a file changed on disk is read
+    again) and options. Keyword options override those in the source string. A keyword
+    `cutoff_hz` (or `max_modes`) applies only where modes are computed, an FE-matrix source,
+    and is ignored for the others; options written in the source string must suit its kind.
     `default_cutoff_hz` [Hz] is the cutoff where neither gives one: a caller that knows its
     PSD passes ``cutoff_for_psd(psd)``.
     """
+    return _load_model(source, source_stamp(source), default_cutoff_hz,
+                       tuple(sorted(options.items())))
+
+
+@functools.lru_cache(maxsize=8)
+def _load_model(source: str, stamp: tuple, default_cutoff_hz: float,
+                option_items: tuple) -> ModalModel:
+    """`load_model` once per version (`stamp`) of the source's files."""
+    options = dict(option_items)
     if source.startswith(BUILTIN_PREFIX):
         if default_cutoff_hz != DEFAULT_CUTOFF_HZ:         # unused: one model whatever the PSD
             return load_model(source, **options)
@@ -120,6 +164,15 @@ def load_model(source: str = DEFAULT_MODEL, *, default_cutoff_hz: float = DEFAUL
         return modal_file.read_modal_file(path, source=source)
     raise ModelError('model must be builtin:paper_truss, a modal file (.npz), an FE-matrix '
                      f'folder or {fe_files.MANIFEST}, or a NASTRAN .op2 file, got {source!r}')
+
+
+def _clear_caches() -> None:
+    """Forget every model and FE model read (the next load reads the files again)."""
+    _load_model.cache_clear()
+    _load_fe_model.cache_clear()
+
+
+load_model.cache_clear = _clear_caches
 
 
 def cutoff_for_psd(psd) -> float:
