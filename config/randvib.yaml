@@ -9,3 +9,7 @@
     damping_ratio: 0.05           # [-] modal damping ratio zeta, in (0, 1); Q = 1 / (2 zeta)
     modes: 'all'                  # all | auto (the paper's 1 % rule) | 1-based numbers '1-5,7'
     method: 'modal'               # modal | paper (Eq. 19 as printed)
+    # Folders for run-time changes (start-up only, read-only): a model or PSD file set at run
+    # time must lie inside data_dir, a log_path inside log_dir; empty = none may be named.
+    data_dir: ''
+    log_dir: ''

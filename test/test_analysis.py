@@ -1,6 +1,7 @@
 """evaluate_component: request validation, warnings, outputs and their consistency."""
 
 import math
+import tracemalloc
 
 import numpy as np
 import pytest
@@ -12,6 +13,7 @@ from randvib_ros.core.analysis import (
     coupled_transfers,
     default_output_grid,
     evaluate_component,
+    placement_key,
     resolve_case,
     transfers,
 )
@@ -205,6 +207,32 @@ def test_placement_cache_answers_as_a_fresh_evaluation(truss, paper_psd):
                 np.testing.assert_array_equal(getattr(cached, name), getattr(fresh, name),
                                               err_msg=f'{name} at {where}')
             assert len(cache._entries) <= 3
+
+
+def test_placement_cache_keys_on_the_parsed_placement(truss, paper_psd):
+    # It keyed on the raw strings: 300 valid requests whose modes were padded to 8 MB took
+    # a node to 2.35 GB. One placement written many ways is one entry holding no request text.
+    cache = PlacementCache(truss, paper_psd)
+    spellings = [dict(direction=d, excitation=e, modes=m, damping=z, method='modal')
+                 for d in ('x', ' X ', 'x\t') for e in ('', 'x', 'X', '1,0,0', ' 2 , 0 , 0 ')
+                 for m in ('1-24', '24-24,1-23', ','.join(str(n) for n in range(24, 0, -1)),
+                           ' ' * 9000 + '1-24', [*range(1, 25)], tuple(range(24, 0, -1)))
+                 for z in (0.05, np.float64(0.05))]
+    tracemalloc.start()
+    try:
+        loads = [evaluate_component(truss, paper_psd, placements=cache, node_id=8,
+                                    hard_mounted_frequency_hz=144.4, mass_ratio=0.001, **where)
+                 for where in spellings]
+        held = tracemalloc.get_traced_memory()[0]
+    finally:
+        tracemalloc.stop()
+    assert len(cache._entries) == 1 and len(spellings) == 180
+    assert len({load.sigma for load in loads}) == 1
+    key = next(iter(cache._entries))
+    assert not any(isinstance(part, str) and len(part) > 10 for part in key), key
+    assert held < 2e6, held
+    assert placement_key(truss, node_id=8, direction='x', modes='all') != placement_key(
+        truss, node_id=8, direction='x', modes='1-24')         # 'all' is not a list
 
 
 def test_placement_cache_arrays_are_read_only_and_tied_to_their_model(truss, paper_psd):

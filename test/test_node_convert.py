@@ -1,6 +1,10 @@
 """The node's pure layer: parameter validation and message <-> core conversions (no graph)."""
 
 import array
+import json
+import os
+import re
+import tracemalloc
 
 import numpy as np
 import pytest
@@ -9,9 +13,11 @@ from randvib_interfaces.msg import SweepResult
 from randvib_interfaces.srv import EvaluateComponent
 
 from randvib_ros.core.analysis import evaluate_component
-from randvib_ros.core.errors import InputError, RandvibError
+from randvib_ros.core.errors import InputError, ModelError, RandvibError
 from randvib_ros.core.sweep import sweep_component
+from randvib_ros.io import fe_files
 from randvib_ros.io.modal_file import write_modal_file
+from randvib_ros.io.models import DEFAULT_MODEL, load_fe_model
 from randvib_ros.io.report import load_to_dict, sweep_to_dict
 from randvib_ros.node.convert import (
     goal_to_kwargs,
@@ -42,11 +48,13 @@ def test_defaults_are_the_design_defaults(defaults):
                                  'max_sweep_points': 1_000_000,
                                  'max_sweep_memory': 1 << 30, 'log_path': '',
                                  'log_max_size': 0, 'log_max_duration': 0.0,
-                                 'service_introspection': 'off'}
+                                 'service_introspection': 'off', 'data_dir': '',
+                                 'log_dir': ''}
     assert [p.name for p in PARAMETERS] == ['model', 'psd', 'damping_ratio', 'modes', 'method',
                                             'max_sweep_points', 'max_sweep_memory',
                                             'log_path', 'log_max_size',
-                                            'log_max_duration', 'service_introspection']
+                                            'log_max_duration', 'service_introspection',
+                                            'data_dir', 'log_dir']
     assert all('[' in p.description for p in PARAMETERS if not isinstance(p.default, str))
     assert defaults.model.source == 'builtin:paper_truss'
     assert defaults.psd.band_hz == (1.0, 500.0)
@@ -181,3 +189,112 @@ def test_core_rejections_are_input_errors(truss, paper_psd, defaults):
                                         component_mass=0.5, mass_ratio=0.01)
     with pytest.raises(InputError, match='exactly one of the two'):
         evaluate_component(truss, paper_psd, **request_to_kwargs(request, defaults))
+
+
+def test_an_oversized_goal_is_refused_before_its_arrays_are_converted(defaults):
+    # Each refused 1e7-point goal held about 76 MB: the counts are checked first now.
+    goal = Sweep.Goal(node_id=8, direction='x', fc_hz=array.array('d', [100.0]) * 20_000,
+                      mu=array.array('d', [0.01]) * 1000)
+    tracemalloc.start()
+    try:
+        with pytest.raises(InputError, match=r"^sweep must have at most 1000000 points "
+                                             r"\(fc_hz x mu\), got '20000000 \(20000 x 1000\)'$"):
+            goal_to_kwargs(goal, defaults)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 100_000, peak                   # not the 160 kB of the arrays, nor a grid
+    goal = Sweep.Goal(node_id=8, direction='x' * 257, fc_hz=[100.0], mu=[0.01])
+    with pytest.raises(InputError, match=r'^direction must be at most 256 characters, got 257 '
+                                         r'characters$'):
+        goal_to_kwargs(goal, defaults)
+
+
+@pytest.mark.parametrize('field, limit', [('direction', 256), ('excitation_direction', 256),
+                                          ('method', 256), ('modes', 10_000)])
+def test_request_strings_are_bounded(defaults, field, limit):
+    request = EvaluateComponent.Request(node_id=8, direction='x', hard_mounted_frequency=100.0,
+                                        mass_ratio=0.01)
+    setattr(request, field, ' ' * limit)
+    request_to_kwargs(request, defaults)                  # at the limit: on to the core
+    setattr(request, field, ' ' * (limit + 1))
+    with pytest.raises(InputError, match=rf'^{field} must be at most {limit} characters, got '
+                                         rf'{limit + 1} characters$'):
+        request_to_kwargs(request, defaults)
+
+
+@pytest.fixture
+def folders(tmp_path, truss):
+    data, logs, outside = tmp_path / 'data', tmp_path / 'logs', tmp_path / 'outside'
+    for folder in (data, logs, outside):
+        folder.mkdir()
+    write_modal_file(truss, data / 'truss.npz')
+    write_modal_file(truss, outside / 'truss.npz')
+    os.symlink(outside / 'truss.npz', data / 'link.npz')
+    return data, logs, outside
+
+
+def test_run_time_files_must_lie_in_the_operator_folders(folders):
+    data, logs, outside = folders
+    startup = settings_from_parameters({'data_dir': str(data), 'log_dir': str(logs),
+                                        'model': str(outside / 'truss.npz')})
+
+    def change(**values):
+        merged = {**startup.values(), **values}
+        return settings_from_parameters(merged, startup, changed=set(values))
+
+    assert change(model=str(data / 'truss.npz')).model.source == str(data / 'truss.npz')
+    assert change(model=str(outside / 'truss.npz')).model is startup.model   # its own value
+    assert change(psd='20:0.01,2000:0.01').psd.band_hz == (20.0, 2000.0)
+    assert change(log_path=str(logs / 'new' / 'run.mcap')).log_path.endswith('run.mcap')
+    assert change(log_path='').log_path == ''
+    rule = f'be a built-in model or a path inside data_dir {data} at run time'
+    for value in (str(outside / 'other.npz'), str(data / 'link.npz'), '/etc/passwd',
+                  str(data / '..' / 'outside' / 'truss.npz'),
+                  f'{data / "m.op2"}?mass_matrix={outside / "truss.npz"}'):
+        with pytest.raises(InputError, match=rf'^model must {re.escape(rule)}'):
+            change(model=value)
+    with pytest.raises(InputError, match=rf'^log_path must be empty or a path inside log_dir '
+                                         rf'{re.escape(str(logs))} at run time'):
+        change(log_path=str(outside / 'run.mcap'))
+    assert change(damping_ratio=0.02).model is startup.model              # not read again
+
+
+def test_without_folders_run_time_changes_name_no_file(folders, truss):
+    data, _, outside = folders
+    startup = settings_from_parameters({})
+
+    def change(**values):
+        return settings_from_parameters({**startup.values(), **values}, startup,
+                                        changed=set(values))
+
+    with pytest.raises(InputError, match=r'^model must be a built-in model at run time '
+                                         r'\(data_dir is empty: files are named at start-up '
+                                         r"only\), got '"):
+        change(model=str(data / 'truss.npz'))
+    with pytest.raises(InputError, match=r'^psd must be a preset \(paper, gevs-qual, '
+                                         r'gevs-acceptance\), breakpoints at run time'):
+        change(psd=str(outside / 'spec.csv'))
+    with pytest.raises(InputError, match=r'^log_path must be empty at run time \(log_dir is '
+                                         r'empty'):
+        change(log_path='run.mcap')
+    assert change(psd='gevs-qual').psd.band_hz == (20.0, 2000.0)
+    assert change(model='builtin:paper_truss').model.mode_count == truss.mode_count
+
+
+def test_files_named_by_a_run_time_file_are_confined_too(folders):
+    # An FE folder inside data_dir whose manifest names a matrix outside it.
+    data, _, outside = folders
+    fe_files.write_fe_model(load_fe_model(DEFAULT_MODEL), outside / 'fe', 'mtx')
+    (data / 'fe').mkdir()
+    manifest = json.loads((outside / 'fe' / 'model.json').read_text())
+    manifest.update(stiffness=str(outside / 'fe' / 'K.mtx'), mass='../../outside/fe/M.mtx',
+                    dofs=str(outside / 'fe' / 'dofs.csv'))
+    (data / 'fe' / 'model.json').write_text(json.dumps(manifest))
+    startup = settings_from_parameters({'data_dir': str(data)})
+    with pytest.raises(ModelError, match=r'^(DOF map|matrix file) must lie inside the data '
+                                         rf'folder {re.escape(str(data))} \(data_dir\), got '):
+        settings_from_parameters({**startup.values(), 'model': str(data / 'fe')}, startup,
+                                 changed={'model'})
+    # The same folder named at start-up (by the operator) loads.
+    assert settings_from_parameters({'model': str(data / 'fe')}).model.mode_count > 0

@@ -1,5 +1,6 @@
 """Every callback of the node, in-process, on real rclpy and Fast DDS (loopback)."""
 
+import shutil
 import time
 
 from action_msgs.msg import GoalStatus
@@ -26,10 +27,25 @@ REQUEST = dict(node_id=8, direction='x', hard_mounted_frequency=144.4, mass_rati
 
 
 @pytest.fixture(scope='module')
-def graph():
+def data_root(tmp_path_factory):
+    """The node's data_dir: the folder whose files may be named at run time."""
+    return tmp_path_factory.mktemp('data')
+
+
+@pytest.fixture
+def data_folder(data_root, request):
+    """A folder of this test's own inside the node's data_dir."""
+    folder = data_root / request.node.name
+    folder.mkdir()
+    return folder
+
+
+@pytest.fixture(scope='module')
+def graph(data_root):
     """A server node spun on a multi-threaded executor and a client, in one context."""
     with ros_context() as context:
-        node = RandvibNode(context=context, namespace='/inproc')
+        node = RandvibNode(context=context, namespace='/inproc', parameter_overrides=[
+            Parameter('data_dir', value=str(data_root))])
         with spinning(node):
             client = Client(context, target='/inproc/randvib')
             client.wait_ready()
@@ -127,9 +143,9 @@ def test_on_set_parameters_validates_the_combination(graph):
     assert node.settings.modes == 'all'                 # validation alone changes nothing
 
 
-def test_model_change_reloads_and_republishes(restore, graph, truss, tmp_path):
+def test_model_change_reloads_and_republishes(restore, graph, truss, data_folder):
     node, client = graph
-    path = str(tmp_path / 'truss.npz')
+    path = str(data_folder / 'truss.npz')
     write_modal_file(truss, path)
     assert node.set_parameters([Parameter('model', value=path)])[0].successful
     assert node.settings.model.source == path
@@ -140,16 +156,16 @@ def test_model_change_reloads_and_republishes(restore, graph, truss, tmp_path):
 
 
 @pytest.mark.parametrize('kind', ['nastran op2', 'fe matrices'])
-def test_the_node_serves_real_structures(restore, graph, tmp_path, kind):
+def test_the_node_serves_real_structures(restore, graph, data_folder, kind):
     # The node takes a NASTRAN SOL 103 run or FE matrices through its model parameter and
     # answers as the core does on the same model (solved up to 1.5x the PSD's band).
     node, client = graph
     if kind == 'nastran op2':
-        source, request = SHARED_OP2, dict(node_id=7, direction='y', mass_ratio=0.05,
-                                           hard_mounted_frequency=95.0)
+        source = str(shutil.copy(SHARED_OP2, data_folder / 'rod.op2'))
+        request = dict(node_id=7, direction='y', mass_ratio=0.05, hard_mounted_frequency=95.0)
     else:
-        write_fe_model(load_fe_model(DEFAULT_MODEL), tmp_path / 'fe', 'mtx')
-        source, request = str(tmp_path / 'fe'), REQUEST
+        write_fe_model(load_fe_model(DEFAULT_MODEL), data_folder / 'fe', 'mtx')
+        source, request = str(data_folder / 'fe'), REQUEST
     assert node.set_parameters([Parameter('model', value=source)])[0].successful
     model = load_model(source, default_cutoff_hz=cutoff_for_psd(node.settings.psd))
     response = client.call(**request)

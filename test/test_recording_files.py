@@ -39,7 +39,7 @@ from randvib_ros.recording.layout import (
 )
 from randvib_ros.recording.reader import LogReader, decoder_factory
 from randvib_ros.recording.replay import replay
-from randvib_ros.recording.writer import LogWriter, RecordingError
+from randvib_ros.recording.writer import LogWriter, RecordingError, replace_own_file
 
 ensure_ament_prefix()
 ROOT = Path(__file__).resolve().parents[1]
@@ -310,7 +310,7 @@ def test_file_size_limit_stops_writing_and_keeps_the_file_readable(tmp_path):
         from randvib_interfaces.msg import ModelInfo
         from randvib_ros.node.interfaces import ensure_ament_prefix
         from randvib_ros.node.recorder import NodeRecorder, RecordingConfig, make_topic
-        from randvib_ros.recording.writer import LogWriter, RecordingError
+        from randvib_ros.recording.writer import LogWriter, RecordingError, replace_own_file
         ensure_ament_prefix()
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
         resource.setrlimit(resource.RLIMIT_FSIZE, (60_000, 60_000))
@@ -364,8 +364,15 @@ def test_replay_keeps_the_original_spacing_divided_by_the_rate(tmp_path, topics,
 
 
 @pytest.mark.parametrize('name, value, match', [
-    ('log_max_size', -1, r'^log_max_size must be an integer from 0 to \d+ \[B\], got -1$'),
-    ('log_max_duration', -0.5, r'^log_max_duration must be from 0 to 1e9 \[s\], got -0.5$'),
+    ('log_max_size', -1, r'^log_max_size must be 0 or an integer from 1048576 to \d+ \[B\], '
+                         r'got -1$'),
+    # 1 B made every call open two files and rewrite metadata.yaml (p50 113 -> 615 ms).
+    ('log_max_size', 1, r'^log_max_size must be 0 or an integer from 1048576 to \d+ \[B\], '
+                        r'got 1$'),
+    ('log_max_size', (1 << 20) - 1, r'^log_max_size must be 0 or an integer from 1048576 '),
+    ('log_max_duration', -0.5, r'^log_max_duration must be 0 or from 1 to 1e9 \[s\], got -0.5$'),
+    ('log_max_duration', 0.001, r'^log_max_duration must be 0 or from 1 to 1e9 \[s\], '
+                                r'got 0.001$'),
     ('service_introspection', 'all', r'^service_introspection must be one of off, metadata, '
                                      r"contents, got 'all'$"),
 ])
@@ -373,3 +380,62 @@ def test_recording_parameters_are_validated(name, value, match):
     with pytest.raises(InputError, match=match):
         settings_from_parameters({name: value})
     assert settings_from_parameters({'log_path': ' run.mcap '}).log_path == 'run.mcap'
+    limits = settings_from_parameters({'log_max_size': 1 << 20, 'log_max_duration': 1.0})
+    assert (limits.log_max_size, limits.log_max_duration) == (1 << 20, 1.0)
+
+
+def test_a_folder_log_never_overwrites_someone_elses_metadata(tmp_path, topics):
+    theirs = tmp_path / 'their_bag'
+    theirs.mkdir()
+    (theirs / 'metadata.yaml').write_text('someone: else\n')
+    with pytest.raises(RecordingError, match=r'^log folder must not hold a metadata\.yaml of '
+                                             r'another recording, got one in '):
+        LogWriter(theirs, topics)
+    assert sorted(p.name for p in theirs.iterdir()) == ['metadata.yaml']
+    assert (theirs / 'metadata.yaml').read_text() == 'someone: else\n'
+    dangling = tmp_path / 'dangling_bag'
+    dangling.mkdir()
+    os.symlink(tmp_path / 'created_through_the_link', dangling / 'metadata.yaml')
+    with pytest.raises(RecordingError, match='must not hold a metadata.yaml'):
+        LogWriter(dangling, topics)
+    assert not (tmp_path / 'created_through_the_link').exists()
+
+
+def test_metadata_is_written_through_no_link(tmp_path, topics, messages):
+    # The fixed 'metadata.yaml.tmp' was written with write_text, following a link there.
+    trap = tmp_path / 'trap_bag'
+    trap.mkdir()
+    target = tmp_path / 'target.txt'
+    target.write_text('keep me\n')
+    os.symlink(target, trap / 'metadata.yaml.tmp')
+    write_log(trap, topics, messages)
+    assert target.read_text() == 'keep me\n' and os.path.islink(trap / 'metadata.yaml.tmp')
+    info = yaml.safe_load((trap / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert info['message_count'] == len(messages)
+    assert sorted(p.name for p in trap.iterdir()) == sorted(
+        ['metadata.yaml', 'metadata.yaml.tmp'] + info['relative_file_paths'])
+
+
+def test_own_files_are_replaced_only_while_they_are_the_writers(tmp_path):
+    path = tmp_path / 'metadata.yaml'
+    inode = replace_own_file(path, b'first\n', None)
+    inode = replace_own_file(path, b'second\n', inode)
+    assert path.read_bytes() == b'second\n'
+    path.unlink()
+    path.write_text('swapped in by someone\n')             # a new file under the name
+    with pytest.raises(FileExistsError, match='replaced by a file the log did not write'):
+        replace_own_file(path, b'third\n', inode)
+    assert path.read_text() == 'swapped in by someone\n'
+    with pytest.raises(FileExistsError):
+        replace_own_file(path, b'fourth\n', None)          # the first write needs a free name
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['metadata.yaml']   # no temporaries
+
+
+def test_a_log_file_is_never_opened_through_a_link_or_over_a_file(tmp_path, topics):
+    (tmp_path / 'existing.mcap').write_bytes(b'theirs')
+    os.symlink(tmp_path / 'target.mcap', tmp_path / 'link.mcap')
+    for name in ('existing.mcap', 'link.mcap'):
+        with pytest.raises(RecordingError, match=r'File exists'):
+            LogWriter(tmp_path / name, topics)
+    assert (tmp_path / 'existing.mcap').read_bytes() == b'theirs'
+    assert not (tmp_path / 'target.mcap').exists()

@@ -251,7 +251,8 @@ def test_replay_publishes_the_log_in_order(recorded, context, tmp_path):
 
 
 def test_log_path_parameter_turns_recording_on_and_off(tmp_path, context):
-    process = Process(node_command('-r', '__ns:=/toggle'), tmp_path / 'node.log')
+    process = Process(node_command('-r', '__ns:=/toggle', '-p', f'log_dir:={tmp_path}'),
+                      tmp_path / 'node.log')
     client = Client(context, target='/toggle/randvib')
     first, second = tmp_path / 'first.mcap', tmp_path / 'logs' / 'second.mcap'
     try:

@@ -4,7 +4,10 @@ Each case starts a real node process (all at once, so the suite waits for the sl
 and expects exit status 2 with one line on stderr, ``randvib_node: error: <field> ...``, and
 no traceback. "Unreadable" is made in ways that fail for root too (the tests run as root,
 which chmod 000 does not stop): a directory, a FIFO (which would block a plain open() for
-ever), a path under a regular file (ENOTDIR) and a symbolic-link loop (ELOOP).
+ever), a path under a regular file (ENOTDIR) and a symbolic-link loop (ELOOP). The hostile
+files of issue 13 too: FIFOs named .op2 and .csv, /dev/zero as the PSD or behind an .op2
+link, a modal file whose header nests 1e5 deep (it raised RecursionError), and a mode
+range past 2^63 (it raised OverflowError).
 
 The clean close on SIGINT/SIGTERM while a sweep runs is tested in test_node_process.py; here a
 node that records to an MCAP log is stopped by SIGTERM under load (clients calling and a sweep
@@ -13,11 +16,13 @@ running): it exits 0 and its log, closed with its summary, holds every request i
 
 import os
 from pathlib import Path
+import resource
 import signal
 import subprocess
 import threading
 import time
 
+import numpy as np
 from randvib_interfaces.srv import EvaluateComponent
 from ros_support import ROOT, Client, Process, child_env, node_command, ros_context
 
@@ -26,6 +31,9 @@ from randvib_ros.io.models import DEFAULT_MODEL, load_model
 from randvib_ros.recording.reader import LogReader
 
 EXIT_BAD_PARAMETERS = 2
+
+STARTED_AT_ONCE = 6
+"""Node processes started together (a few: the test machine has two shared cores)."""
 
 
 def make_cases(root: Path) -> dict:
@@ -45,10 +53,29 @@ def make_cases(root: Path) -> dict:
     (root / 'manifest' / 'model.json').write_text('{"format": "randvib-fe", "units"')
     (root / 'bad_psd.csv').write_text('frequency,level\n20,0.1\n50,oops\n')
     (root / 'psd_dir.csv').mkdir()
+    os.mkfifo(root / 'fifo.op2')
+    os.mkfifo(root / 'fifo.csv')
+    os.symlink('/dev/zero', root / 'zero.op2')
+    with np.load(whole, allow_pickle=False) as archive:
+        arrays = {k: archive[k] for k in archive.files if k != 'header'}
+        text = str(archive['header'])
+    np.savez(root / 'deep.npz', header=np.array(text[:-1] + ', "x": ' + '[' * 100_000
+                                                + ']' * 100_000 + '}'), **arrays)
     return {
         'missing': ('model', root / 'missing.npz', 'model file must exist'),
-        'directory': ('model', root / 'dir.npz', 'modal file must exist'),
-        'fifo': ('model', root / 'fifo.npz', 'modal file must exist'),
+        'directory': ('model', root / 'dir.npz', 'modal file must be a regular file, got a '
+                                                 'folder'),
+        'fifo': ('model', root / 'fifo.npz', 'modal file must be a regular file, got a FIFO'),
+        'fifo op2': ('model', root / 'fifo.op2', 'OP2 file must be a regular file, got a FIFO'),
+        'fifo psd': ('psd', root / 'fifo.csv', 'psd file must be a regular file, got a FIFO'),
+        'dev zero psd': ('psd', '/dev/zero', 'psd file must be a regular file, got a character '
+                                             'device'),
+        'op2 link to dev zero': ('model', root / 'zero.op2', 'OP2 file must be a regular file, '
+                                                            'got a character device'),
+        'header nested 1e5 deep': ('model', root / 'deep.npz', 'modal file header must nest at '
+                                                               'most 32 levels'),
+        'modes overflow': ('modes', '1-9999999999999999999', 'modes must be 1-based mode '
+                                                             'numbers from 1 to 1000000'),
         'not a directory': ('model', root / 'plain' / 'model.npz', 'model file must exist'),
         'link loop': ('model', root / 'loop_a.npz', 'model file must exist'),
         'garbage': ('model', root / 'garbage.npz', 'modal file must be a complete .npz'),
@@ -56,35 +83,22 @@ def make_cases(root: Path) -> dict:
         'corrupt op2': ('model', root / 'random.op2', 'OP2 file must'),
         'corrupt manifest': ('model', root / 'manifest', 'FE model manifest'),
         'psd corrupt': ('psd', root / 'bad_psd.csv', 'psd file rows must hold two numbers'),
-        'psd directory': ('psd', root / 'psd_dir.csv', 'psd file must be readable'),
+        'psd directory': ('psd', root / 'psd_dir.csv', 'psd file must be a regular file, got '
+                                                       'a folder'),
     }
+
+
+def _limit_memory() -> None:
+    resource.setrlimit(resource.RLIMIT_AS, (8 << 30, 8 << 30))
 
 
 def test_bad_model_or_psd_file_at_start_up_exits_2_with_one_line(tmp_path):
     cases = make_cases(tmp_path)
-    running = {}
-    for name, (parameter, value, _) in cases.items():
-        command = node_command('-r', f'__ns:=/fault_{len(running)}', '-p',
-                               f'{parameter}:={value}')
-        # These nodes never talk, so they discover nobody and use no shared memory: in a
-        # busy domain, one of eleven starting and stopping at once now and then died with
-        # SIGSEGV inside Fast DDS (2 runs in about 14), before or after exiting with 2.
-        running[name] = subprocess.Popen(command, stdout=subprocess.PIPE,
-                                         stderr=subprocess.PIPE, stdin=subprocess.DEVNULL,
-                                         env={**child_env(),
-                                              'ROS_AUTOMATIC_DISCOVERY_RANGE': 'OFF',
-                                              'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'},
-                                         cwd=ROOT, text=True)
     outcomes = {}
-    try:
-        for name, popen in running.items():
-            out, err = popen.communicate(timeout=60)
-            outcomes[name] = (popen.returncode, out, err)
-    finally:
-        for popen in running.values():
-            if popen.poll() is None:
-                popen.kill()
-                popen.wait()
+    names = list(cases)
+    for first in range(0, len(names), STARTED_AT_ONCE):
+        outcomes.update(_start_up_outcomes({n: cases[n] for n in
+                                            names[first:first + STARTED_AT_ONCE]}, first))
     for name, (status, out, err) in outcomes.items():
         parameter, value, reason = cases[name]
         lines = err.strip().splitlines()
@@ -92,6 +106,36 @@ def test_bad_model_or_psd_file_at_start_up_exits_2_with_one_line(tmp_path):
         assert 'Traceback' not in err + out, (name, err[-2000:])
         assert len(lines) == 1, (name, lines)
         assert lines[0].startswith(f'randvib_node: error: {reason}'), (name, lines[0])
+
+
+def _start_up_outcomes(cases: dict, offset: int) -> dict:
+    """Start a node per case at once; name -> (exit status, stdout, stderr)."""
+    running = {}
+    for name, (parameter, value, _) in cases.items():
+        command = node_command('-r', f'__ns:=/fault_{offset + len(running)}', '-p',
+                               f'{parameter}:={value}')
+        # These nodes never talk, so they discover nobody and use no shared memory: in a
+        # busy domain, one of eleven starting and stopping at once now and then died with
+        # SIGSEGV inside Fast DDS (2 runs in about 14), before or after exiting with 2.
+        # Under an 8 GiB address-space limit: a node that read /dev/zero (as one did, to
+        # 11 GB) fails this test, not the machine.
+        running[name] = subprocess.Popen(command, stdout=subprocess.PIPE,
+                                         stderr=subprocess.PIPE, stdin=subprocess.DEVNULL,
+                                         env={**child_env(),
+                                              'ROS_AUTOMATIC_DISCOVERY_RANGE': 'OFF',
+                                              'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'},
+                                         cwd=ROOT, text=True, preexec_fn=_limit_memory)
+    outcomes = {}
+    try:
+        for name, popen in running.items():
+            out, err = popen.communicate(timeout=180)
+            outcomes[name] = (popen.returncode, out, err)
+    finally:
+        for popen in running.values():
+            if popen.poll() is None:
+                popen.kill()
+                popen.wait()
+    return outcomes
 
 
 def test_sigterm_under_load_while_recording_loses_no_answered_request(tmp_path):

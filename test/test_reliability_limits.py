@@ -28,9 +28,16 @@ GOOD = dict(node_id=8, direction='x', hard_mounted_frequency=144.4, mass_ratio=0
 
 
 @pytest.fixture(scope='module')
-def graph():
+def data_root(tmp_path_factory):
+    """The node's data_dir."""
+    return tmp_path_factory.mktemp('data')
+
+
+@pytest.fixture(scope='module')
+def graph(data_root):
     with ros_context() as context:
-        node = RandvibNode(context=context, namespace='/limits')
+        node = RandvibNode(context=context, namespace='/limits', parameter_overrides=[
+            Parameter('data_dir', value=str(data_root))])
         with spinning(node):
             client = Client(context, target='/limits/randvib', name='limits_client')
             client.wait_ready()
@@ -175,20 +182,26 @@ def test_request_strings_reach_no_file_and_run_no_code(graph, tmp_path):
     assert node.settings.model.source == 'builtin:paper_truss'
 
 
-def test_bad_model_or_psd_change_is_refused_and_the_old_model_serves(graph, tmp_path):
+def test_bad_model_or_psd_change_is_refused_and_the_old_model_serves(graph, data_root):
     node, client = graph
     first = client.call(**GOOD)
     info = client.latest(ModelInfo, '/limits/randvib/model_info')
-    folder = tmp_path / 'not_a_model'
-    folder.mkdir()
-    broken = tmp_path / 'broken.npz'
+    inside = data_root / 'bad_changes'
+    folder = inside / 'not_a_model'
+    folder.mkdir(parents=True)
+    broken = inside / 'broken.npz'
     broken.write_bytes(b'PK\x03\x04 truncated')
-    cases = [('model', str(tmp_path / 'missing.npz'), 'model file must exist'),
+    (inside / 'text.csv').write_text('a table\nof words\n')
+    outside = f'must be a built-in model or a path inside data_dir {data_root} at run time'
+    cases = [('model', str(inside / 'missing.npz'), 'model file must exist'),
              ('model', str(broken), 'modal file must be a complete .npz archive'),
              ('model', str(folder), 'model must be builtin:paper_truss, a modal file'),
-             ('model', '/etc/passwd', 'model must be builtin:paper_truss, a modal file'),
+             ('model', '/etc/passwd', 'model ' + outside),
+             ('model', str(inside / '..' / '..' / 'x.npz'), 'model ' + outside),
              ('model', 'builtin:../../etc/passwd', 'model must be one of builtin:paper_truss'),
-             ('psd', '/etc/passwd', 'psd file rows must hold two numbers'),
+             ('psd', str(inside / 'text.csv'), 'psd file rows must hold two numbers'),
+             ('psd', '/etc/passwd', 'psd must be a preset (paper, gevs-qual, gevs-acceptance), '
+                                    'breakpoints or a path inside data_dir'),
              ('psd', 'bogus', 'psd must be a preset'),
              ('psd', '10:0.01', 'psd')]
     for name, value, reason in cases:

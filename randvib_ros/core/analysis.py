@@ -23,7 +23,13 @@ from randvib_ros.core.damping import DEFAULT_DAMPING_RATIO, Damping, as_damping
 from randvib_ros.core.errors import InputError, require, show
 from randvib_ros.core.estimates import expected_peak_factor, miles_rms
 from randvib_ros.core.excitation import parse_axis, parse_excitation
-from randvib_ros.core.modal import ModalModel, ModeSelection, select_modes, solve_modes
+from randvib_ros.core.modal import (
+    ModalModel,
+    ModeSelection,
+    mode_choice,
+    select_modes,
+    solve_modes,
+)
 from randvib_ros.core.psd import PsdSpec
 from randvib_ros.core.receptance import ReceptanceTransfer
 from randvib_ros.core.spectral import (
@@ -301,9 +307,9 @@ class PlacementCache:
 
     def resolve(self, **placement) -> tuple[Placement, BareResponse]:
         """`resolve_placement` for these fields, and the bare response there."""
-        key = _placement_key(placement)
+        key = placement_key(self.model, **placement)
         with self._lock:
-            entry = self._entries.get(key) if key is not None else None
+            entry = self._entries.get(key)
             if entry is not None:
                 self._entries.move_to_end(key)
                 return entry
@@ -312,29 +318,30 @@ class PlacementCache:
         entry = (where, BareResponse(bare, response_moment(bare, self.psd),
                                      _read_only(_response_psd(bare, self.freq_hz,
                                                               self.input_psd))))
-        if key is not None:
-            with self._lock:
-                self._entries[key] = entry
-                while len(self._entries) > self.capacity:
-                    self._entries.popitem(last=False)
+        with self._lock:
+            self._entries[key] = entry
+            while len(self._entries) > self.capacity:
+                self._entries.popitem(last=False)
         return entry
 
 
-def _placement_key(placement: dict):
-    """A hashable form of placement fields (sequences as tuples); None if there is none."""
-    def frozen(value):
-        if isinstance(value, (list, tuple, np.ndarray)):
-            return tuple(frozen(v) for v in value)
-        return value
+def placement_key(model: ModalModel, *, node_id: int, direction: str, excitation=None,
+                  damping=DEFAULT_DAMPING_RATIO, modes: str | Sequence[int] = 'all',
+                  method: str = 'modal') -> tuple:
+    """
+    The placement fields in normal form: what `resolve_placement` depends on, as parsed.
 
-    key = tuple(sorted(placement.items()))
-    for _ in range(2):
-        try:
-            hash(key)
-            return key
-        except TypeError:                               # a list or an array among them
-            key = tuple((name, frozen(value)) for name, value in key)
-    return None
+    Two ways of writing one placement ('x' and ' X ', excitation '' and 'x' for a component
+    along x, modes '1-3' and '3,2,1') give one key, and a key holds no text a request sent
+    (only the validated method name): a cache keyed on it is bounded by the model, not by
+    what callers write. Raises the `InputError` `resolve_placement` would.
+    """
+    axis = parse_axis(direction)
+    inputs = parse_excitation(excitation, axis, model.axes)
+    require(method in METHODS, 'method', f'be one of {", ".join(METHODS)}', method)
+    ratio = as_damping(damping)
+    return (int(node_id), axis, inputs.tobytes(), ratio.freq_hz.tobytes(),
+            ratio.ratio.tobytes(), mode_choice(model, modes), method)
 
 
 def _read_only(array: np.ndarray) -> np.ndarray:

@@ -393,6 +393,24 @@ def parse_mode_spec(text: str) -> str | list[int]:
     return numbers
 
 
+def mode_choice(model: ModalModel, spec: str | Sequence[int]) -> str | tuple[int, ...]:
+    """
+    A mode selection in normal form: 'all', 'auto', or the distinct 1-based numbers, sorted.
+
+    Text is read by `parse_mode_spec`; listed numbers must be modes of `model`. Two ways of
+    writing the same selection ('1-3' and '3,2,1,1') give the same value.
+    """
+    if isinstance(spec, str):
+        spec = parse_mode_spec(spec)
+    if spec in ('all', 'auto'):
+        return spec
+    listed = list(spec)                            # Python ints: 10**20 must not overflow
+    if not listed or not all(1 <= n <= model.mode_count for n in listed):
+        raise InputError(f'modes must be 1-based mode numbers from 1 to {model.mode_count}, '
+                         f'got {show(listed)}')
+    return tuple(sorted(set(int(n) for n in listed)))
+
+
 def select_modes(model: ModalModel, spec: str | Sequence[int], component_axis: int,
                  excitation: np.ndarray, band_limit_hz: float = np.inf) -> ModeSelection:
     """
@@ -417,8 +435,7 @@ def select_modes(model: ModalModel, spec: str | Sequence[int], component_axis: i
 
     """
     effective = model.effective_mass
-    if isinstance(spec, str):
-        spec = parse_mode_spec(spec)
+    spec = mode_choice(model, spec)
     if spec == 'all':
         keep = np.ones(model.mode_count, dtype=bool)
     elif spec == 'auto':
@@ -427,12 +444,8 @@ def select_modes(model: ModalModel, spec: str | Sequence[int], component_axis: i
         keep = (np.any(relevant > AUTO_SELECTION_FRACTION * model.total_mass, axis=1)
                 & (model.frequencies_hz <= band_limit_hz))
     else:
-        listed = list(spec)                        # Python ints: 10**20 must not overflow
-        if not listed or not all(1 <= n <= model.mode_count for n in listed):
-            raise InputError(f'modes must be 1-based mode numbers from 1 to {model.mode_count}, '
-                             f'got {show(list(spec))}')
         keep = np.zeros(model.mode_count, dtype=bool)
-        keep[np.asarray(listed, dtype=int) - 1] = True
+        keep[np.asarray(spec, dtype=int) - 1] = True
     if not keep.any():
         raise InputError(f'modes must select at least one mode, got {show(spec)}')
     return ModeSelection(indices=np.flatnonzero(keep),

@@ -14,11 +14,12 @@ from randvib_ros.core.units import STANDARD_GRAVITY, g2_to_accel_psd
 OCTAVE_DB = 10 * np.log10(2.0)
 """Decibels per octave of a unit power-law exponent (S ~ f^1 rises 3.01 dB/oct)."""
 
-MAX_BREAKPOINTS = 500
-"""Most breakpoints a PSD may have [-]: a 1/48-octave table over 20-2000 Hz has 320. Each
-sloped segment costs an evaluation about 25 us (200 000 made one take 4.8 s)."""
+MAX_BREAKPOINTS = 200
+"""Most breakpoints a PSD may have [-]: a 1/24-octave table over 20-2000 Hz has 160. Each
+sloped segment adds about 0.3 ms to an evaluation (200 breakpoints: 60-75 ms, about 100 x
+the 'paper' PSD; the 200 000 a node once accepted: 4.8 s), bench/bench_hostile.py."""
 
-MAX_BREAKPOINT_CHARS = 32_768
+MAX_BREAKPOINT_CHARS = 16_384
 """Longest inline breakpoint text 'F:S,F:S,...' [characters]: `MAX_BREAKPOINTS` pairs of
 full-precision numbers."""
 

@@ -276,6 +276,23 @@ def sweep_memory_bytes(points: int) -> int:
     return CHUNK_BYTES + GRID_BYTES_PER_POINT * int(points)
 
 
+def check_sweep_size(n_fc: int, n_mu: int, max_points: int | None = None,
+                     max_memory_bytes: int | None = None) -> None:
+    """
+    Refuse a grid of `n_fc` x `n_mu` points over `max_points` or `max_memory_bytes` [B].
+
+    Takes only the counts, so a caller holding a request can check it before it converts
+    (allocates) any of the request's arrays.
+    """
+    if max_points is not None:
+        require(n_fc * n_mu <= max_points, 'sweep', f'have at most {max_points} points '
+                '(fc_hz x mu)', f'{n_fc * n_mu} ({n_fc} x {n_mu})')
+    if max_memory_bytes is not None:
+        need = sweep_memory_bytes(n_fc * n_mu)
+        require(need <= max_memory_bytes, 'sweep', f'need at most {max_memory_bytes} B of '
+                'memory (max_sweep_memory)', f'{need} B for {n_fc * n_mu} points')
+
+
 def sweep_component(model: ModalModel, psd: PsdSpec, *, fc_hz: Sequence[float],
                     mu: Sequence[float] | None = None,
                     component_mass: Sequence[float] | None = None,
@@ -304,14 +321,8 @@ def sweep_component(model: ModalModel, psd: PsdSpec, *, fc_hz: Sequence[float],
         node_id, direction, excitation, damping, modes, method.
 
     """
-    n_fc, n_mu = np.size(fc_hz), np.size(mu if mu is not None else component_mass)
-    if max_points is not None:
-        require(n_fc * n_mu <= max_points, 'sweep', f'have at most {max_points} points '
-                '(fc_hz x mu)', f'{n_fc * n_mu} ({n_fc} x {n_mu})')
-    if max_memory_bytes is not None:
-        need = sweep_memory_bytes(n_fc * n_mu)
-        require(need <= max_memory_bytes, 'sweep', f'need at most {max_memory_bytes} B of '
-                'memory (max_sweep_memory)', f'{need} B for {n_fc * n_mu} points')
+    check_sweep_size(np.size(fc_hz), np.size(mu if mu is not None else component_mass),
+                     max_points, max_memory_bytes)
     where = resolve_placement(model, psd, **placement)
     if (mu is None) == (component_mass is None):
         raise InputError('mu or component_mass must be given, exactly one of the two, got '

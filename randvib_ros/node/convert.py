@@ -17,11 +17,30 @@ from randvib_interfaces.msg import ModelInfo, SweepResult
 from randvib_interfaces.srv import EvaluateComponent
 
 from randvib_ros.core.analysis import ComponentLoad
-from randvib_ros.core.modal import ModalModel
-from randvib_ros.core.sweep import SweepGrid
+from randvib_ros.core.errors import InputError
+from randvib_ros.core.modal import MAX_MODE_SPEC_CHARS, ModalModel
+from randvib_ros.core.sweep import SweepGrid, check_sweep_size
 from randvib_ros.core.units import STANDARD_GRAVITY, accel_psd_to_g2, accel_to_g
 from randvib_ros.io.modal_file import model_hash
 from randvib_ros.node.settings import NodeSettings
+
+MAX_REQUEST_WORD_CHARS = 256
+"""Longest `direction`, `excitation_direction` or `method` of a request or goal [characters]
+(a vector 'ax,ay,az' at full precision takes 70)."""
+
+REQUEST_TEXT_LIMITS = {'direction': MAX_REQUEST_WORD_CHARS,
+                       'excitation_direction': MAX_REQUEST_WORD_CHARS,
+                       'method': MAX_REQUEST_WORD_CHARS, 'modes': MAX_MODE_SPEC_CHARS}
+"""Longest value of each string field of a request or goal [characters]."""
+
+
+def check_request_text(message) -> None:
+    """Refuse a request or goal whose string fields exceed `REQUEST_TEXT_LIMITS`."""
+    for field, limit in REQUEST_TEXT_LIMITS.items():
+        length = len(getattr(message, field))
+        if length > limit:
+            raise InputError(f'{field} must be at most {limit} characters, got {length} '
+                             'characters')
 
 
 def float_array(values) -> array.array:
@@ -50,8 +69,10 @@ def request_to_kwargs(request: EvaluateComponent.Request, defaults: NodeSettings
     Keyword arguments of `evaluate_component` (besides model and psd) for a request.
 
     Zero `component_mass` [kg] or `mass_ratio` [-] means absent; zero `damping_ratio` and
-    empty `modes` or `method` take the node's parameters in `defaults`.
+    empty `modes` or `method` take the node's parameters in `defaults`. Strings over
+    `REQUEST_TEXT_LIMITS` are refused (`InputError`).
     """
+    check_request_text(request)
     return {
         'node_id': request.node_id,
         'direction': request.direction,
@@ -98,7 +119,15 @@ def response_from_error(message: str) -> EvaluateComponent.Response:
 
 
 def goal_to_kwargs(goal: Sweep.Goal, defaults: NodeSettings) -> dict:
-    """Keyword arguments of `sweep_component` (besides model, psd and progress) for a goal."""
+    """
+    Keyword arguments of `sweep_component` (besides model, psd and progress) for a goal.
+
+    A goal over the node's size limits, or with strings over `REQUEST_TEXT_LIMITS`, is
+    refused (`InputError`) from its sequences' lengths, before any array is made of them.
+    """
+    check_request_text(goal)
+    check_sweep_size(len(goal.fc_hz), len(goal.mu), defaults.max_sweep_points,
+                     defaults.max_sweep_memory)
     return {
         'fc_hz': np.asarray(goal.fc_hz, dtype=float),
         'mu': np.asarray(goal.mu, dtype=float),

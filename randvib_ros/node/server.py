@@ -59,7 +59,7 @@ from rclpy.service_introspection import ServiceIntrospectionState
 
 from randvib_ros import __version__
 from randvib_ros.core.analysis import RandvibWarning, evaluate_component, warm_up
-from randvib_ros.core.errors import RandvibError
+from randvib_ros.core.errors import RandvibError, show
 from randvib_ros.core.sweep import SweepCancelled, sweep_component
 from randvib_ros.node.convert import (
     goal_to_kwargs,
@@ -124,7 +124,7 @@ def _descriptor(spec) -> ParameterDescriptor:
             str: ParameterType.PARAMETER_STRING}[type(spec.default)]
     descriptor = ParameterDescriptor(
         name=spec.name, type=kind, description=spec.description,
-        additional_constraints=spec.constraints)
+        additional_constraints=spec.constraints, read_only=spec.read_only)
     if spec.range is not None and kind == ParameterType.PARAMETER_DOUBLE:
         descriptor.floating_point_range = [
             FloatingPointRange(from_value=spec.range[0], to_value=spec.range[1], step=0.0)]
@@ -132,6 +132,11 @@ def _descriptor(spec) -> ParameterDescriptor:
         descriptor.integer_range = [
             IntegerRange(from_value=spec.range[0], to_value=spec.range[1], step=1)]
     return descriptor
+
+
+def _parameter_key(parameters) -> tuple:
+    """What identifies one set_parameters change: its names and values."""
+    return tuple((p.name, repr(p.value)) for p in parameters)
 
 
 class RandvibNode(Node):
@@ -151,6 +156,7 @@ class RandvibNode(Node):
             super().destroy_node()
             raise
         self._recorder = None
+        self._validated = (None, None)          # the change on_set_parameters accepted last
         warm_up()                               # the first request is answered at full speed
         self.add_on_set_parameters_callback(self.on_set_parameters)
         self.add_post_set_parameters_callback(self.on_parameters_set)
@@ -196,19 +202,39 @@ class RandvibNode(Node):
     # --- parameters -------------------------------------------------------------------------
 
     def on_set_parameters(self, parameters) -> SetParametersResult:
-        """Refuse a change that makes the parameters invalid, with the reason."""
+        """
+        Refuse a change that makes the parameters invalid, with the reason.
+
+        A run-time change is validated as one (`settings_from_parameters` with the settings in
+        force): new model, PSD and log files must lie inside data_dir and log_dir. The
+        settings validated here are the ones `on_parameters_set` puts in force.
+        """
         values = self._parameter_values()
-        values.update({p.name: p.value for p in parameters if p.name in values})
+        # rclpy lets a caller create a parameter with an empty name: only the node's own
+        # parameters (and rclpy's use_sim_time) can be set.
+        known = {*values, 'use_sim_time'}
+        unknown = [p.name for p in parameters if p.name not in known]
+        if unknown:
+            return SetParametersResult(successful=False, reason=(
+                f"parameter name must be one of the node's parameters ({', '.join(values)}), "
+                f'got {show(unknown[0])}'))
+        values.update({p.name: p.value for p in parameters})
         try:
-            settings_from_parameters(values)
+            settings = settings_from_parameters(values, self._settings,
+                                                changed={p.name for p in parameters})
         except RandvibError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
+        self._validated = (_parameter_key(parameters), settings)
         return SetParametersResult(successful=True)
 
     def on_parameters_set(self, parameters) -> None:
         """Put accepted parameters in force for later requests; republish a new model."""
         previous = self._settings
-        self._settings = settings_from_parameters(self._parameter_values())
+        key, settings = self._validated
+        self._validated = (None, None)
+        self._settings = settings if key == _parameter_key(parameters) else (
+            settings_from_parameters(self._parameter_values(), previous,
+                                     changed={p.name for p in parameters}))
         if self._settings.model is not previous.model:
             self.publish_model_info()
             self.get_logger().info(f'model {self._settings.model.source} loaded')
@@ -358,6 +384,9 @@ class RandvibNode(Node):
         try:
             return self._run_sweep(goal_handle)
         finally:
+            # rclpy keeps the goal handle, and with it the request, for the action's
+            # result_timeout (10 s): its arrays go now (16 refused 1e7-point goals held 1.7 GB).
+            goal_handle.request.fc_hz, goal_handle.request.mu = [], []
             with self._sweep_lock:
                 following = self._waiting_goals.popleft() if self._waiting_goals else None
                 self._active_goal = following

@@ -8,19 +8,28 @@ the values in force into a `NodeSettings` with `settings_from_parameters`, which
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
+import contextlib
 from dataclasses import dataclass
 from functools import cached_property
+import os
 
 from randvib_ros.core.analysis import PlacementCache
 from randvib_ros.core.coupled import METHODS
 from randvib_ros.core.damping import DEFAULT_DAMPING_RATIO, as_damping
-from randvib_ros.core.errors import require
-from randvib_ros.core.modal import ModalModel, parse_mode_spec
-from randvib_ros.core.psd import PRESET_NAMES, PsdSpec
+from randvib_ros.core.errors import InputError, require, show
+from randvib_ros.core.modal import MAX_MODE_SPEC_CHARS, ModalModel, parse_mode_spec
+from randvib_ros.core.psd import MAX_BREAKPOINT_CHARS, MAX_BREAKPOINTS, PRESET_NAMES, PsdSpec
 from randvib_ros.core.sweep import CHUNK_BYTES
-from randvib_ros.io.models import DEFAULT_MODEL, cutoff_for_psd, load_model
-from randvib_ros.io.psd_files import DEFAULT_PSD, resolve_psd
+from randvib_ros.io.input_files import confined_to, inside
+from randvib_ros.io.models import (
+    BUILTIN_PREFIX,
+    DEFAULT_MODEL,
+    cutoff_for_psd,
+    load_model,
+    split_source,
+)
+from randvib_ros.io.psd_files import DEFAULT_PSD, psd_file_path, resolve_psd
 
 DEFAULT_MAX_SWEEP_POINTS = 1_000_000
 """Default limit of a sweep goal's grid [points]: about a minute of work, tens of MB."""
@@ -41,6 +50,20 @@ INTROSPECTION_STATES = ('off', 'metadata', 'contents')
 MAX_LOG_SIZE = 2**62
 """Largest `log_max_size` accepted [B]."""
 
+MIN_LOG_SIZE = 1 << 20
+"""Smallest non-zero `log_max_size` [B] (1 MiB, one chunk): below it every call opened two
+files and rewrote metadata.yaml (evaluate p50 113 -> 615 ms after 900 calls at 1 B)."""
+
+MIN_LOG_DURATION_S = 1.0
+"""Smallest non-zero `log_max_duration` [s]: one chunk flush period."""
+
+MAX_PATH_CHARS = 4096
+"""Longest path parameter (`model`, `log_path`, `data_dir`, `log_dir`) [characters]: the
+Linux PATH_MAX."""
+
+MAX_WORD_CHARS = 64
+"""Longest one-word parameter (`method`, `service_introspection`) [characters]."""
+
 
 @dataclass(frozen=True)
 class ParameterSpec:
@@ -60,6 +83,10 @@ class ParameterSpec:
         The rule a value must follow, in words (ROS `additional_constraints`).
     range : (float, float) or None
         Inclusive bounds for a number (the validator may exclude the ends).
+    max_chars : int or None
+        Longest value of a text parameter [characters].
+    read_only : bool
+        Set at start-up only (ROS `read_only`: `set_parameters` refuses it later).
 
     """
 
@@ -68,16 +95,22 @@ class ParameterSpec:
     description: str
     constraints: str
     range: tuple[float, float] | None = None
+    max_chars: int | None = None
+    read_only: bool = False
 
 
 PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec('model', DEFAULT_MODEL,
-                  'modal model of the secondary structure, loaded at start-up and on change',
-                  f"'{DEFAULT_MODEL}'"),
+                  'modal model of the secondary structure, loaded at start-up and on change '
+                  '(set it again to read a changed file)',
+                  f"'{DEFAULT_MODEL}' or a model file; at run time a file must lie inside "
+                  f'data_dir; at most {MAX_PATH_CHARS} characters', max_chars=MAX_PATH_CHARS),
     ParameterSpec('psd', DEFAULT_PSD,
                   'base acceleration PSD [g^2/Hz]: a preset, a CSV file (Hz, g^2/Hz) or '
                   "breakpoints 'F:S,F:S' (Hz:g^2/Hz), log-log between them",
-                  f"one of {', '.join(PRESET_NAMES)}, a CSV path or 'F:S,F:S'"),
+                  f"one of {', '.join(PRESET_NAMES)}, a CSV path (at run time inside data_dir) "
+                  f"or 'F:S,F:S'; at most {MAX_BREAKPOINTS} breakpoints and "
+                  f'{MAX_BREAKPOINT_CHARS} characters', max_chars=MAX_BREAKPOINT_CHARS),
     ParameterSpec('damping_ratio', DEFAULT_DAMPING_RATIO,
                   'modal viscous damping ratio zeta [-] (Q = 1 / (2 zeta)) used when a request '
                   'leaves damping_ratio at zero',
@@ -85,11 +118,12 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec('modes', 'all',
                   "structure modes kept when a request leaves modes empty: 'all', 'auto' "
                   "(the paper's 1 % effective-mass rule) or 1-based numbers '1-5,7'",
-                  "'all', 'auto' or 1-based mode numbers of the model"),
+                  f"'all', 'auto' or 1-based mode numbers of the model; at most "
+                  f'{MAX_MODE_SPEC_CHARS} characters', max_chars=MAX_MODE_SPEC_CHARS),
     ParameterSpec('method', 'modal',
                   "coupled method used when a request leaves method empty: 'modal' or 'paper' "
                   '(Eq. 19 as printed)',
-                  f"one of {', '.join(METHODS)}"),
+                  f"one of {', '.join(METHODS)}", max_chars=MAX_WORD_CHARS),
     ParameterSpec('max_sweep_points', DEFAULT_MAX_SWEEP_POINTS,
                   'largest sweep grid (fc_hz x mu) a goal may ask for; larger ones are refused '
                   'up front [-]',
@@ -103,26 +137,42 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   "MCAP log of every evaluate request and response, sweep result and model "
                   "info: a '.mcap' file, or a folder of numbered files (rosbag2 layout); "
                   'empty = no recording; a change closes the current log and opens the new one',
-                  "empty, a path ending in '.mcap', or a folder path"),
+                  "empty, a path ending in '.mcap', or a folder path; at run time inside "
+                  f'log_dir; at most {MAX_PATH_CHARS} characters', max_chars=MAX_PATH_CHARS),
     ParameterSpec('log_max_size', 0,
                   'split the log into numbered files before one exceeds this size [B]; '
                   '0 = no size limit (rosbag2 --max-bag-size)',
-                  f'an integer from 0 to {MAX_LOG_SIZE}', (0, MAX_LOG_SIZE)),
+                  f'0, or an integer from {MIN_LOG_SIZE} to {MAX_LOG_SIZE}', (0, MAX_LOG_SIZE)),
     ParameterSpec('log_max_duration', 0.0,
                   'split the log into numbered files each spanning at most this time [s]; '
                   '0 = no time limit (rosbag2 --max-bag-duration)',
-                  'from 0 to 1e9', (0.0, 1e9)),
+                  f'0, or from {MIN_LOG_DURATION_S:g} to 1e9', (0.0, 1e9)),
     ParameterSpec('service_introspection', 'off',
                   'publish every evaluate request and response on '
                   "~/evaluate_component/_service_event (rcl service introspection, what "
                   "'randvib bag record' and 'ros2 bag record --services' record): 'off', "
                   "'metadata' (event times and ids) or 'contents' (with the messages)",
-                  f"one of {', '.join(INTROSPECTION_STATES)}"),
+                  f"one of {', '.join(INTROSPECTION_STATES)}", max_chars=MAX_WORD_CHARS),
+    ParameterSpec('data_dir', '',
+                  'the folder whose model and PSD files may be named at run time (start-up '
+                  'only); empty = run-time changes of model and psd name built-in models, '
+                  'presets and breakpoints only',
+                  f'empty or an existing folder; read-only; at most {MAX_PATH_CHARS} characters',
+                  max_chars=MAX_PATH_CHARS, read_only=True),
+    ParameterSpec('log_dir', '',
+                  'the folder inside which log_path may be set at run time (start-up only); '
+                  'empty = log_path is set at start-up only',
+                  f'empty or an existing folder; read-only; at most {MAX_PATH_CHARS} characters',
+                  max_chars=MAX_PATH_CHARS, read_only=True),
 )
 """The node's parameters, in declaration order."""
 
 PARAMETER_DEFAULTS: dict[str, str | int | float] = {p.name: p.default for p in PARAMETERS}
 """Default value of each parameter."""
+
+
+RUN_TIME_PATHS = ('model', 'psd', 'log_path')
+"""Parameters that name files; at run time a new value must lie inside data_dir or log_dir."""
 
 
 @dataclass(frozen=True)
@@ -157,6 +207,10 @@ class NodeSettings:
     service_introspection : str
         'off', 'metadata' or 'contents': what the evaluate service publishes on its event
         topic.
+    data_dir, log_dir : str
+        The folders run-time model and PSD files, and run-time logs, must lie in ('' = none).
+    startup : tuple of (str, str)
+        The start-up values of `RUN_TIME_PATHS` (setting one of them again is allowed).
 
     """
 
@@ -172,6 +226,9 @@ class NodeSettings:
     log_max_size: int = 0
     log_max_duration: float = 0.0
     service_introspection: str = 'off'
+    data_dir: str = ''
+    log_dir: str = ''
+    startup: tuple[tuple[str, str], ...] = ()
 
     @cached_property
     def placements(self) -> PlacementCache:
@@ -186,12 +243,21 @@ class NodeSettings:
                 'max_sweep_memory': self.max_sweep_memory,
                 'log_path': self.log_path, 'log_max_size': self.log_max_size,
                 'log_max_duration': self.log_max_duration,
-                'service_introspection': self.service_introspection}
+                'service_introspection': self.service_introspection,
+                'data_dir': self.data_dir, 'log_dir': self.log_dir}
 
 
-def settings_from_parameters(values: Mapping[str, object]) -> NodeSettings:
+def settings_from_parameters(values: Mapping[str, object], previous: NodeSettings | None = None,
+                             changed: Collection[str] = ()) -> NodeSettings:
     """
     Validate parameter values (missing ones take their defaults) into `NodeSettings`.
+
+    Without `previous` these are the node's start-up parameters (the operator's): `model`,
+    `psd` and `log_path` may name any path. With `previous`, the settings in force, they
+    are a run-time change of the parameters named in `changed` (anyone on the ROS graph can
+    ask for one): a new file value must lie inside `data_dir` (`model`, `psd`, and every
+    file they lead to) or `log_dir` (`log_path`), see `check_run_time_paths`; the model and
+    PSD are read again only when `model` or `psd` is among `changed`.
 
     Raises
     ------
@@ -200,9 +266,29 @@ def settings_from_parameters(values: Mapping[str, object]) -> NodeSettings:
 
     """
     merged = {**PARAMETER_DEFAULTS, **values}
+    for spec in PARAMETERS:                   # first: nothing longer is parsed or echoed
+        text = merged[spec.name]
+        if spec.max_chars is not None and isinstance(text, str) and len(text) > spec.max_chars:
+            raise InputError(f'{spec.name} must be at most {spec.max_chars} characters, got '
+                             f'{len(text)} characters')
+        if isinstance(text, str) and '\x00' in text:       # no path or word holds one
+            raise InputError(f'{spec.name} must not contain NUL characters, got {show(text)}')
+    data_dir, log_dir = (str(merged[k]).strip() for k in ('data_dir', 'log_dir'))
+    if previous is None:
+        startup = tuple((k, str(merged[k]).strip()) for k in RUN_TIME_PATHS)
+    else:
+        startup = previous.startup
+        check_run_time_paths(merged, dict(startup), data_dir, log_dir)
     psd_spec = str(merged['psd'])
-    psd = resolve_psd(psd_spec)
-    model = load_model(str(merged['model']), default_cutoff_hz=cutoff_for_psd(psd))
+    if previous is None or {'model', 'psd'} & set(changed):
+        first = dict(startup)
+        with _reading(psd_spec, first['psd'], previous, data_dir):
+            psd = resolve_psd(psd_spec)
+        source = str(merged['model'])
+        with _reading(source, first['model'], previous, data_dir):
+            model = load_model(source, default_cutoff_hz=cutoff_for_psd(psd))
+    else:
+        psd, model = previous.psd, previous.model
     damping_ratio = float(merged['damping_ratio'])
     as_damping(damping_ratio)
     modes = str(merged['modes']).strip()
@@ -222,11 +308,13 @@ def settings_from_parameters(values: Mapping[str, object]) -> NodeSettings:
             '[B]', memory)
     log_path = str(merged['log_path']).strip()
     log_max_size = merged['log_max_size']
-    require(isinstance(log_max_size, int) and 0 <= log_max_size <= MAX_LOG_SIZE,
-            'log_max_size', f'be an integer from 0 to {MAX_LOG_SIZE} [B]', log_max_size)
+    require(isinstance(log_max_size, int) and (
+        log_max_size == 0 or MIN_LOG_SIZE <= log_max_size <= MAX_LOG_SIZE), 'log_max_size',
+        f'be 0 or an integer from {MIN_LOG_SIZE} to {MAX_LOG_SIZE} [B]', log_max_size)
     log_max_duration = merged['log_max_duration']
-    require(isinstance(log_max_duration, (int, float)) and 0 <= log_max_duration <= 1e9,
-            'log_max_duration', 'be from 0 to 1e9 [s]', log_max_duration)
+    require(isinstance(log_max_duration, (int, float)) and (
+        log_max_duration == 0 or MIN_LOG_DURATION_S <= log_max_duration <= 1e9),
+        'log_max_duration', f'be 0 or from {MIN_LOG_DURATION_S:g} to 1e9 [s]', log_max_duration)
     introspection = str(merged['service_introspection']).strip()
     require(introspection in INTROSPECTION_STATES, 'service_introspection',
             f'be one of {", ".join(INTROSPECTION_STATES)}', introspection)
@@ -235,4 +323,52 @@ def settings_from_parameters(values: Mapping[str, object]) -> NodeSettings:
                         max_sweep_memory=int(memory),
                         log_path=log_path, log_max_size=int(log_max_size),
                         log_max_duration=float(log_max_duration),
-                        service_introspection=introspection)
+                        service_introspection=introspection, data_dir=data_dir,
+                        log_dir=log_dir, startup=startup)
+
+
+def check_run_time_paths(values: Mapping[str, object], startup: Mapping[str, str],
+                         data_dir: str, log_dir: str) -> None:
+    """
+    Refuse a run-time `model`, `psd` or `log_path` that names a file outside its folder.
+
+    A value equal to the start-up one (the operator's) is accepted as it is. Otherwise a
+    model file (and a `mass_matrix` option) and a PSD file must resolve inside `data_dir`
+    and a log path inside `log_dir`: no '..' component, and no symbolic link leading out
+    (the check resolves them). The refusal states the rule and never whether the file
+    exists; with the folder empty, only built-in models, presets, breakpoints and an empty
+    `log_path` are accepted.
+    """
+    model = str(values['model']).strip()
+    if model != startup['model'] and not model.startswith(BUILTIN_PREFIX):
+        path, options = split_source(model)
+        for item in (path, options.get('mass_matrix')):
+            if item:
+                _require_inside(item, 'model', data_dir, 'data_dir', 'a built-in model')
+    psd = str(values['psd']).strip()
+    path = psd_file_path(psd)
+    if psd != startup['psd'] and path is not None:
+        _require_inside(path, 'psd', data_dir, 'data_dir',
+                        f'a preset ({", ".join(PRESET_NAMES)}), breakpoints')
+    log_path = str(values['log_path']).strip()
+    if log_path and log_path != startup['log_path']:
+        _require_inside(log_path, 'log_path', log_dir, 'log_dir', 'empty')
+
+
+def _require_inside(path: str, field: str, root: str, root_name: str, otherwise: str) -> None:
+    if root and '..' not in path.split(os.sep) and inside(path, root):
+        return
+    if root:
+        rule = (f"be {otherwise} or a path inside {root_name} {root} at run time (no '..', "
+                'no symbolic link leading out)')
+    else:
+        rule = (f'be {otherwise} at run time ({root_name} is empty: files are named at '
+                'start-up only)')
+    raise InputError(f'{field} must {rule}, got {show(path)}')
+
+
+def _reading(value: str, startup_value: str, previous: NodeSettings | None, data_dir: str):
+    """Confine the files a run-time value leads to (not a start-up value) to `data_dir`."""
+    if previous is None or value.strip() == startup_value or not data_dir:
+        return contextlib.nullcontext()
+    return confined_to(data_dir)

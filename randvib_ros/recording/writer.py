@@ -20,9 +20,12 @@ bytes written before stay readable.
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass, field
+import errno
 import os
 from pathlib import Path
+import tempfile
 import threading
 import time
 
@@ -50,6 +53,9 @@ COMPRESSIONS = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
 LIBRARY = f'randvib_ros/{__version__} {LIBRARY_IDENTIFIER}'
 """The `library` string of each file's header."""
 
+BAG_METADATA = 'metadata.yaml'
+"""rosbag2's description of a folder log, rewritten by the writer as files are added."""
+
 _RECORD_OVERHEAD = 31
 """Bytes a message record adds to its data (opcode, length, channel, sequence, times) [B]."""
 
@@ -59,10 +65,16 @@ class RecordingError(Exception):
 
 
 class _Sink:
-    """An unbuffered file opened for exclusive creation: every write reaches the OS at once."""
+    """
+    An unbuffered file opened for exclusive creation: every write reaches the OS at once.
+
+    O_EXCL fails on any existing name, a symbolic link included (never followed), so the
+    log never overwrites, truncates or writes through a file it did not create.
+    """
 
     def __init__(self, path: Path):
-        self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+        self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW
+                           | os.O_CLOEXEC, 0o644)
         self._position = 0
 
     def write(self, data) -> int:
@@ -94,6 +106,41 @@ class FileStats:
     start_ns: int | None = None
     end_ns: int = 0
     topic_counts: dict[str, int] = field(default_factory=dict)
+
+
+def replace_own_file(path: Path, data: bytes, inode: int | None) -> int:
+    """
+    Write `data` to `path` atomically, never over a file this writer did not create.
+
+    `inode` is the file's inode from the previous call (None the first time). The data goes
+    to a new temporary file of a random name (created with O_EXCL, so no link is followed)
+    in the same folder, which then takes the name: by a hard link where the name is free
+    (it fails if anything else took it) and by a rename once the name is checked to still
+    hold the file written before. Returns the new file's inode.
+    """
+    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f'.{path.name}.',
+                                         suffix='.tmp')
+    try:
+        os.fchmod(handle, 0o644)
+        with os.fdopen(handle, 'wb') as stream:
+            stream.write(data)
+        try:
+            current = os.lstat(path).st_ino
+        except FileNotFoundError:
+            current = None
+        if current is None or inode is None:
+            os.link(temporary, path)            # fails on any existing name
+            os.unlink(temporary)
+        elif current != inode:
+            raise FileExistsError(errno.EEXIST, 'replaced by a file the log did not write',
+                                  str(path))
+        else:
+            os.replace(temporary, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(temporary)
+        raise
+    return os.lstat(path).st_ino
 
 
 def log_file_path(path: str | os.PathLike, index: int, split: bool) -> Path:
@@ -171,8 +218,13 @@ class LogWriter:
         self._chunk_started: float | None = None
         self.error: OSError | None = None
         self.closed = False
+        self._metadata_inode: int | None = None
         for topic in topics:
             self._topics[topic.name] = topic
+        if self.folder_mode and os.path.lexists(self.path / BAG_METADATA):
+            raise RecordingError(f'log folder must not hold a {BAG_METADATA} of another '
+                                 f'recording, got one in {self.path} (it is never '
+                                 'overwritten)')
         self._guard(self._open_next)
 
     # --- public -----------------------------------------------------------------------------
@@ -395,6 +447,5 @@ class LogWriter:
             'ros_distro': '',
         }
         text = yaml.safe_dump({'rosbag2_bagfile_information': info}, sort_keys=False)
-        temporary = self.path / 'metadata.yaml.tmp'
-        temporary.write_text(text)
-        temporary.replace(self.path / 'metadata.yaml')
+        self._metadata_inode = replace_own_file(self.path / BAG_METADATA, text.encode(),
+                                                self._metadata_inode)
