@@ -10,3 +10,7 @@
     modes: 'all'                  # all | auto (the paper's 1 % rule) | 1-based numbers '1-5,7'
     method: 'modal'               # modal | paper (Eq. 19 as printed)
     log_flush: 'chunk'            # chunk | message (each call logged before its reply) | fsync
+    # Folders for run-time changes (start-up only, read-only): a model or PSD file set at run
+    # time must lie inside data_dir, a log_path inside log_dir; empty = none may be named.
+    data_dir: ''
+    log_dir: ''
