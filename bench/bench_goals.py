@@ -22,7 +22,6 @@ import argparse
 import json
 import os
 from pathlib import Path
-import signal
 import subprocess
 import sys
 import time
@@ -30,7 +29,7 @@ import time
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / 'bench'))
 
-from bench_soak import machine, ros_environment  # noqa: E402
+from bench_soak import machine, ros_environment, stop_node  # noqa: E402
 
 TARGET = '/goals/randvib'
 
@@ -123,12 +122,7 @@ def main(argv=None) -> int:
                   f"succeeded, {figures['aborted_with_reason']} aborted with a reason, "
                   f"{figures['unanswered']} unanswered, in {figures['wall_s']:.1f} s")
     finally:
-        server.send_signal(signal.SIGINT)
-        try:
-            outcome['node_exit_status'] = server.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            server.kill()
-            outcome['node_exit_status'] = server.wait()
+        outcome['node_exit_status'] = stop_node(server)
     outcome['machine'] = machine()
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(outcome, indent=2) + '\n')

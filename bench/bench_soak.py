@@ -270,14 +270,19 @@ def run(calls: int, clients: int, timeout_s: float, warmup: float, sample_s: flo
                 worker.join(timeout=5)
             if worker.is_alive():
                 worker.terminate()
-        if node.poll() is None:
-            node.send_signal(signal.SIGINT)
-        try:
-            outcome['node_exit_status'] = node.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            node.kill()
-            outcome['node_exit_status'] = node.wait()
+        outcome['node_exit_status'] = stop_node(node)
     return outcome
+
+
+def stop_node(node: subprocess.Popen) -> int:
+    """Stop a node process with SIGINT (SIGKILL after 20 s); its exit status."""
+    if node.poll() is None:
+        node.send_signal(signal.SIGINT)
+    try:
+        return node.wait(timeout=20)
+    except subprocess.TimeoutExpired:
+        node.kill()
+        return node.wait()
 
 
 def machine() -> dict:

@@ -44,6 +44,9 @@ os.environ.pop('ROS_LOCALHOST_ONLY', None)
 os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
 
 ROOT = Path(__file__).resolve().parents[1]
+LONG_SWEEP = dict(node_id=8, direction='x', fc_hz=[float(f) for f in range(20, 2020)],
+                  mu=[0.01] * 500)
+"""A sweep goal of 1e6 points: tens of seconds of work, for what happens while one runs."""
 TIMEOUT_S = 15.0
 STARTUP_TIMEOUT_S = 60.0
 """How long a test waits for a node to appear: a node process on a loaded machine can take

@@ -7,7 +7,7 @@ from action_msgs.msg import GoalStatus
 import pytest
 from randvib_interfaces.action import Sweep
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
-from ros_support import ROOT, Client, ros_context, spinning
+from ros_support import LONG_SWEEP, ROOT, Client, ros_context, spinning
 
 from randvib_ros import client as public
 from randvib_ros.core.analysis import evaluate_component
@@ -120,9 +120,7 @@ def test_a_node_that_leaves_is_reported_not_waited_for():
             with spinning(node):
                 client.wait_for_node()
                 feedback = []
-                handle = client.send_goal(
-                    Sweep.Goal(node_id=8, direction='x', mu=[0.01] * 500,
-                               fc_hz=[float(f) for f in range(20, 2020)]), feedback.append)
+                handle = client.send_goal(Sweep.Goal(**LONG_SWEEP), feedback.append)
                 while not feedback:
                     client.executor.spin_once(timeout_sec=0.1)
                 node.stop()                              # the sweep ends at its next report
@@ -141,9 +139,7 @@ def test_a_full_goal_queue_aborts_with_the_reason(monkeypatch):
             client = Client(context, target='/queue/randvib')
             client.wait_ready()
             feedback = []
-            running = client.send_goal(feedback, node_id=8, direction='x',
-                                       fc_hz=[float(f) for f in range(20, 2020)],
-                                       mu=[0.01] * 500)
+            running = client.send_goal(feedback, **LONG_SWEEP)
             assert client.spin_until(lambda: feedback)
             later = [client.send_goal(node_id=8, direction='x', fc_hz=[50.0 + k], mu=[0.01])
                      for k in range(4)]

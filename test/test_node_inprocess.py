@@ -15,7 +15,7 @@ from rclpy.action import CancelResponse, GoalResponse
 from rclpy.context import Context
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
-from ros_support import Client, ros_context, spinning
+from ros_support import LONG_SWEEP, Client, ros_context, spinning
 
 from randvib_ros.core.analysis import evaluate_component
 from randvib_ros.core.errors import InputError, RandvibError
@@ -328,9 +328,7 @@ def test_stopping_node_refuses_goals_and_stops_its_sweep(truss):
             client = Client(context, target='/stopping/randvib')
             client.wait_ready()
             feedback = []
-            handle = client.send_goal(feedback, node_id=8, direction='x',
-                                      fc_hz=[float(f) for f in range(20, 2020)],
-                                      mu=[0.01] * 500)
+            handle = client.send_goal(feedback, **LONG_SWEEP)
             assert client.spin_until(lambda: feedback)
             node.stop()
             answer = client.wait(handle.get_result_async())

@@ -7,17 +7,13 @@ import numpy as np
 import pytest
 from randvib_interfaces.msg import ModelInfo, SweepResult
 from randvib_interfaces.srv import EvaluateComponent
-from ros_support import Client, Process, node_command, ros_context
+from ros_support import LONG_SWEEP, Client, Process, node_command, ros_context
 
 from randvib_ros.core.analysis import evaluate_component
 from randvib_ros.core.sweep import sweep_component
 from randvib_ros.core.units import accel_psd_to_g2, accel_to_g
 from randvib_ros.io.psd_files import resolve_psd
 from randvib_ros.node.client import call_with_resends, evaluate_client
-
-LONG_SWEEP = dict(node_id=8, direction='x', fc_hz=[float(f) for f in range(20, 2020)],
-                  mu=[0.001 * (k + 1) for k in range(500)])
-"""10^6 points: minutes at any speed the core reaches, so it is always cancelled."""
 
 
 @pytest.fixture(scope='module')
