@@ -207,11 +207,12 @@ def register(subparsers) -> None:
         'subprocesses, print their output prefixed by [namespace/name], and stop every node '
         'on Ctrl-C or SIGTERM (SIGINT to each, then SIGTERM and SIGKILL after 10 s).',
         ['randvib ros launch launch/truss_and_bracket.yaml'],
-        {0: 'every node exited cleanly, after Ctrl-C or SIGTERM too',
+        {0: 'every node exited cleanly on its own',
          EXIT_FAILED: None,
          2: 'a bad launch file: one line on stderr',
          'N': 'otherwise the first non-zero exit status of a node (2: its bad parameters)',
-         EXIT_INTERRUPTED: None, EXIT_TERMINATED: None})
+         EXIT_INTERRUPTED: 'stopped by Ctrl-C, once every node has stopped',
+         EXIT_TERMINATED: 'stopped by SIGTERM, once every node has stopped'})
     launch.add_argument('file', help='launch file (the ros2 launch YAML format)')
     launch.set_defaults(func=_run('launch', 'run_launch'))
 
