@@ -45,6 +45,13 @@ PADDED_MODES_BYTES = 8 << 20
 """Length of each padded `modes` string [B] (the issue's 8 MB)."""
 
 
+def _commit(source: Path) -> str:
+    """The git commit of the checkout the measured code comes from ('' outside git)."""
+    done = subprocess.run(['git', '-C', str(source), 'rev-parse', '--short', 'HEAD'],
+                          capture_output=True, text=True)
+    return done.stdout.strip()
+
+
 def ros_environment(source: Path) -> dict:
     """This process's environment for ROS on loopback, with `source` importable first."""
     env = dict(os.environ)
@@ -194,11 +201,12 @@ def padded_modes(source: Path, count: int, log: Path) -> dict:
 def oversized_goals(source: Path, count: int, points: int, log: Path) -> dict:
     """Node RSS [MB] before, just after and 12 s after `count` refused goals."""
     from randvib_interfaces.action import Sweep
-    from rclpy.action import ActionClient
+
+    from randvib_ros.node.client import sweep_client
 
     graph = NodeUnderTest(source, log)
     try:
-        sweep = ActionClient(graph.node, Sweep, f'{NAMESPACE}/randvib/sweep')
+        sweep = sweep_client(graph.node, f'{NAMESPACE}/randvib')
         if not sweep.wait_for_server(timeout_sec=120):
             raise RuntimeError('no sweep server')
         time.sleep(1.0)
@@ -236,11 +244,10 @@ def main(argv=None) -> int:
     parser.add_argument('--json', type=Path, help='also write the figures here')
     args = parser.parse_args(argv)
     sys.path.insert(0, str(args.source))
-    import randvib_ros
 
     logs = Path(os.environ.get('TMPDIR', '/tmp'))
     only = args.only or ['psd', 'modes', 'goals']
-    report = {'source': str(args.source), 'package': randvib_ros.__file__,
+    report = {'source_commit': _commit(args.source),
               'machine': f'{platform.processor() or platform.machine()}, '
                          f'{os.cpu_count()} CPUs, Python {platform.python_version()}'}
     if 'psd' in only:

@@ -382,7 +382,7 @@ def test_param_get_prints_as_ros2_does(launched, capsys):
     status, out, err = run(capsys, 'ros', 'param', 'get', 'zeta', '--target', '/truss/randvib')
     assert status == 2 and out == ''
     assert err.startswith("randvib: error: parameter must be one of /truss/randvib's (")
-    assert err.endswith("), got 'zeta'\n") and 'damping_ratio, log_max_duration' in err
+    assert err.endswith("), got 'zeta'\n") and 'damping_ratio, data_dir' in err
 
 
 def test_param_dump_is_a_params_file_of_the_values(launched, capsys):

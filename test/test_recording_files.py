@@ -341,7 +341,10 @@ def test_fsync_flush_syncs_each_chunk_metadata_and_new_folders(tmp_path, topics,
     writer.close()
     assert synced == [path]                                   # the summary too
     folder_log = LogWriter(tmp_path / 'bag', topics, flush_mode='fsync')
-    assert tmp_path / 'bag' / 'metadata.yaml.tmp' in synced and tmp_path / 'bag' in synced
+    # metadata.yaml: its new temporary file synced before it takes the name, then the folder
+    temporaries = [p for p in synced if p.parent == tmp_path / 'bag'
+                   and p.name.startswith('.metadata.yaml.') and p.name.endswith('.tmp')]
+    assert temporaries and tmp_path / 'bag' in synced
     folder_log.close()
     synced.clear()
     write_log(tmp_path / 'plain.mcap', topics, messages, flush_mode='message')

@@ -343,8 +343,9 @@ def test_sigkill_loses_no_answered_call_when_each_message_is_flushed(
     options = ['-p', f'log_path:={log}']
     if not switch_at_run_time:
         options += ['-p', f'log_flush:={flush}']
+    count = 300 if split else 30                         # about 10 KB a call on its own
     if split:
-        options += ['-p', 'log_max_size:=60000']            # about six calls a file
+        options += ['-p', f'log_max_size:={1 << 20}']       # the least: about 100 calls a file
     process = Process(node_command('-r', '__ns:=/each', *options), tmp_path / 'node.log')
     client = Client(context, target='/each/randvib')
     answered = []
@@ -356,8 +357,8 @@ def test_sigkill_loses_no_answered_call_when_each_message_is_flushed(
             set_parameter(client, 'log_flush', flush)
         handle = client.send_goal(**SWEEP)
         sweep = client.wait(handle.get_result_async()).result.result
-        for k in range(30):
-            fields = dict(CALLS[k % 2], hard_mounted_frequency=50.0 + 7.0 * k)
+        for k in range(count):
+            fields = dict(CALLS[k % 2], hard_mounted_frequency=50.0 + 1.5 * k)
             answered.append(client.call(**fields))
         process.popen.send_signal(signal.SIGKILL)        # at once after the last answer
         process.popen.wait(timeout=TIMEOUT_S)
@@ -370,7 +371,7 @@ def test_sigkill_loses_no_answered_call_when_each_message_is_flushed(
     assert (len(reader.files) > 2) == split, reader.files
     calls = logged_calls(log, 'each')
     by_frequency = {c[0].hard_mounted_frequency: c for c in calls}
-    sent = [dict(CALLS[k % 2], hard_mounted_frequency=50.0 + 7.0 * k) for k in range(30)]
+    sent = [dict(CALLS[k % 2], hard_mounted_frequency=50.0 + 1.5 * k) for k in range(count)]
     if switch_at_run_time:
         sent.insert(0, dict(CALLS[0], hard_mounted_frequency=49.0))
     assert len(answered) == len(sent) and all(r.success for r in answered)

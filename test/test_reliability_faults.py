@@ -163,13 +163,12 @@ def test_parameters_refused_at_start_up_exit_2_with_one_line(tmp_path):
                                 'damping_ratio must be a number in (0, 1), ends excluded, '
                                 'got -0.5'),
         'integer duration below range': (['-p', 'log_max_duration:=-600'],
-                                         'log_max_duration must be a number from 0 to 1e9, '
-                                         'got -600'),
+                                         'log_max_duration must be a number equal to 0, or '
+                                         'from 1 to 1e9, got -600'),
         'sweep points zero': (['-p', 'max_sweep_points:=0'],
                               'max_sweep_points must be an integer from 1 to 10000000, got 0'),
         'mode zero': (['-p', 'modes:=0'],
-                      "modes must be 1-based mode numbers from 1 to 24 (builtin:paper_truss), "
-                      "got '0'"),
+                      "modes must be 1-based mode numbers from 1 to 1000000, got '0'"),
         'text for a double': (['-p', 'damping_ratio:=abc'],
                               "damping_ratio must be a number in (0, 1), ends excluded, "
                               "got 'abc'"),

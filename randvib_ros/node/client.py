@@ -138,6 +138,38 @@ def client_node(kind: str, context: Context | None = None):
             context.try_shutdown()
 
 
+class _Interrupts:
+    """A signal's exception held while rclpy spins, raised once the spin has returned."""
+
+    spinning = False
+    held: BaseException | None = None
+
+
+def raise_or_hold(exception: BaseException) -> None:
+    """
+    For a signal handler: raise `exception` now, or hold it until the running spin returns.
+
+    An exception raised inside rclpy's spin can leave a future it was completing (a goal's
+    answer, say) never done; held, it is raised between two spins instead (within `SPIN_S`).
+    """
+    if _Interrupts.spinning:
+        _Interrupts.held = exception
+    else:
+        raise exception
+
+
+def spin_once(executor, timeout_s: float) -> None:
+    """One `executor.spin_once`, then the exception a signal handler held meanwhile, if any."""
+    _Interrupts.spinning = True
+    try:
+        executor.spin_once(timeout_sec=timeout_s)
+    finally:
+        _Interrupts.spinning = False
+    held, _Interrupts.held = _Interrupts.held, None
+    if held is not None:
+        raise held
+
+
 def wait_for(executor, future, timeout_s: float | None) -> bool:
     """Spin `executor` in short waits until `future` is done or `timeout_s` [s] passed."""
     deadline = None if timeout_s is None else time.monotonic() + timeout_s
@@ -145,7 +177,7 @@ def wait_for(executor, future, timeout_s: float | None) -> bool:
         remaining = SPIN_S if deadline is None else min(SPIN_S, deadline - time.monotonic())
         if remaining <= 0:
             break
-        executor.spin_once(timeout_sec=remaining)
+        spin_once(executor, remaining)
     return future.done()
 
 
@@ -394,7 +426,7 @@ class RandvibClient:
     def _wait_for_result(self, future) -> None:
         last_seen = time.monotonic()
         while not future.done():
-            self.executor.spin_once(timeout_sec=SPIN_S)
+            spin_once(self.executor, SPIN_S)
             if self._sweep.server_is_ready():
                 last_seen = time.monotonic()
             elif time.monotonic() - last_seen > SERVER_GONE_S:

@@ -156,7 +156,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec('log_max_duration', 0.0,
                   'split the log into numbered files each spanning at most this time [s]; '
                   '0 = no time limit (rosbag2 --max-bag-duration)',
-                  f'0, or from {MIN_LOG_DURATION_S:g} to 1e9', (0.0, 1e9)),
+                  f'equal to 0, or from {MIN_LOG_DURATION_S:g} to 1e9', (0.0, 1e9)),
     ParameterSpec('log_flush', 'chunk',
                   "when the log reaches the OS: 'chunk' (1 MiB or 1 s at a time, after the "
                   "responses: a SIGKILL loses up to the last second), 'message' (each call, "

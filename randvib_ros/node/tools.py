@@ -22,7 +22,13 @@ import yaml
 from randvib_ros.cli import EXIT_BAD_INPUT, parse_float_list
 from randvib_ros.core.errors import InputError
 from randvib_ros.io.progress import ProgressBar
-from randvib_ros.node.client import ClientError, RandvibClient, client_node, resolve_name
+from randvib_ros.node.client import (
+    ClientError,
+    RandvibClient,
+    client_node,
+    raise_or_hold,
+    resolve_name,
+)
 from randvib_ros.node.commands import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_TERMINATED
 from randvib_ros.node.convert import float_array, grid_from_sweep_result, message_to_dict
 from randvib_ros.node.server import latched_qos
@@ -56,8 +62,12 @@ def interrupted_status(exc: KeyboardInterrupt) -> int:
     return EXIT_TERMINATED if isinstance(exc, Terminated) else EXIT_INTERRUPTED
 
 
-def _raise_terminated(signum, frame):
-    raise Terminated()
+def _on_sigint(signum, frame):
+    raise_or_hold(KeyboardInterrupt())
+
+
+def _on_sigterm(signum, frame):
+    raise_or_hold(Terminated())
 
 
 @contextlib.contextmanager
@@ -65,11 +75,12 @@ def interruptible():
     """
     Make Ctrl-C raise KeyboardInterrupt and SIGTERM `Terminated` inside the block.
 
-    Also when SIGINT was ignored as Python started (a background job of a shell without job
+    Raised between two spins of a client's executor, not inside one (`raise_or_hold`). Also
+    when SIGINT was ignored as Python started (a background job of a shell without job
     control), which Python then leaves ignored.
     """
-    previous_int = signal.signal(signal.SIGINT, signal.default_int_handler)
-    previous_term = signal.signal(signal.SIGTERM, _raise_terminated)
+    previous_int = signal.signal(signal.SIGINT, _on_sigint)
+    previous_term = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         yield
     finally:
