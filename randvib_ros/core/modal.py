@@ -199,7 +199,12 @@ def parse_mode_spec(text: str) -> str | list[int]:
     try:
         for part in spec.split(','):
             first, _, last = part.partition('-')
-            span = range(int(first), int(last or first) + 1)
+            low, high = int(first), int(last or first)
+            if high < low:
+                within = '' if part.strip() == text.strip() else f' in {show(text)}'
+                raise InputError(f'modes ranges must run from low to high, got reversed range '
+                                 f'{show(part.strip())}{within}')
+            span = range(low, high + 1)
             if len(numbers) + len(span) > MAX_MODE_NUMBERS:
                 raise InputError(f'modes must list at most {MAX_MODE_NUMBERS} mode numbers, '
                                  f'got {show(text[:40] + "..." if len(text) > 40 else text)}')

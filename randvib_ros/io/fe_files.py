@@ -135,6 +135,20 @@ def read_fe_model(path) -> FeModel:
     return fe
 
 
+def is_zip_archive(path) -> bool:
+    """
+    Whether a file starts as a zip archive does (an .npz is one, even when truncated).
+
+    numpy reads any other file as a pickle, and refuses it with a message about pickles that
+    says nothing useful about a damaged model file.
+    """
+    try:
+        with open(path, 'rb') as handle:
+            return handle.read(4) == b'PK\x03\x04'
+    except OSError:
+        return False
+
+
 def read_matrix(path) -> sp.csr_matrix:
     """A sparse matrix from Matrix Market (.mtx) or scipy.sparse / dense NumPy (.npz)."""
     name = os.path.basename(os.fspath(path))
@@ -160,6 +174,9 @@ def read_matrix(path) -> sp.csr_matrix:
     except ModelError:
         raise
     except (ValueError, OSError, EOFError, KeyError, IndexError, zipfile.BadZipFile) as exc:
+        if suffix == '.npz' and not is_zip_archive(path):
+            raise ModelError(f'matrix file must be a complete .npz matrix (a zip archive), got '
+                             f'{name}, which is not a zip archive') from None
         reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise ModelError(f'matrix file must be a complete {suffix} matrix, got a damaged or '
                          f'truncated file {name} ({reason})') from None

@@ -60,6 +60,7 @@ import numpy as np
 from randvib_ros import __version__
 from randvib_ros.core.errors import ModelError
 from randvib_ros.core.modal import ModalModel
+from randvib_ros.io.fe_files import is_zip_archive
 from randvib_ros.io.unit_systems import parse_unit_system
 
 FORMAT = 'randvib-modal'
@@ -240,6 +241,9 @@ def _open(path) -> tuple[dict, dict]:
     except ModelError:
         raise
     except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as exc:
+        if not is_zip_archive(path):
+            raise ModelError(f'modal file must be a complete .npz archive (a zip file), got '
+                             f'{name}, which is not a zip archive') from None
         reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise ModelError(f'modal file must be a complete .npz archive, got a truncated or '
                          f'damaged file {name} ({reason})') from None
