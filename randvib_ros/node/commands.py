@@ -7,6 +7,7 @@ nor the interface types: each command imports what it needs when it runs.
 
 from __future__ import annotations
 
+from randvib_ros.core.coupled import method_list
 from randvib_ros.core.units import DIRECTIONS
 
 DEFAULT_TARGET = '/randvib'
@@ -40,7 +41,7 @@ def _add_request(parser, many: bool) -> None:
     parser.add_argument('--modes', default='',
                         help="'all', 'auto' or '1-5,7' (default: the node's modes)")
     parser.add_argument('--method', default='',
-                        help="'modal' or 'paper' (default: the node's method)")
+                        help=f"{method_list()} (default: the node's method)")
     parser.add_argument('--json', action='store_true', help='print one JSON object')
     if many:
         parser.add_argument('--fc', required=True,

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from functools import cached_property
 
 from randvib_ros.core.analysis import PlacementCache
-from randvib_ros.core.coupled import METHODS
+from randvib_ros.core.coupled import METHODS, method_list
 from randvib_ros.core.damping import DEFAULT_DAMPING_RATIO, as_damping
 from randvib_ros.core.errors import require
 from randvib_ros.core.modal import ModalModel, parse_mode_spec
@@ -87,8 +87,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   "(the paper's 1 % effective-mass rule) or 1-based numbers '1-5,7'",
                   "'all', 'auto' or 1-based mode numbers of the model"),
     ParameterSpec('method', 'modal',
-                  "coupled method used when a request leaves method empty: 'modal' or 'paper' "
-                  '(Eq. 19 as printed)',
+                  f'coupled method used when a request leaves method empty: {method_list(True)}',
                   f"one of {', '.join(METHODS)}"),
     ParameterSpec('max_sweep_points', DEFAULT_MAX_SWEEP_POINTS,
                   'largest sweep grid (fc_hz x mu) a goal may ask for; larger ones are refused '
