@@ -1,5 +1,5 @@
 """
-Hostile inputs of issue 13: what they cost the node, as ratios to a baseline in the same run.
+Hostile inputs: what they cost the node, as ratios to a baseline in the same run.
 
 Three measurements:
 

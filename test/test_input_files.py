@@ -1,6 +1,6 @@
 """Every file the package reads is a regular file of bounded size, opened without blocking.
 
-The attacks of issue 13 on the readers: a FIFO named like a model or PSD file (a plain
+Attacks on the readers: a FIFO named like a model or PSD file (a plain
 open() blocks for ever: the node's parameter services hung), /dev/zero as a PSD or behind an
 .op2 symlink (read until 11 GB RSS, the command line until the OOM killer), folders, files
 over their kind's limit. Each is refused with one line naming the file kind and the rule; the

@@ -6,7 +6,7 @@ and expects exit status 2 with one line on stderr, ``randvib_node: error: <field
 no traceback. "Unreadable" is made in ways that fail for root too (the tests run as root,
 which chmod 000 does not stop): a directory, a FIFO (which would block a plain open() for
 ever), a path under a regular file (ENOTDIR) and a symbolic-link loop (ELOOP). The hostile
-files of issue 13 too: FIFOs named .op2 and .csv, /dev/zero as the PSD or behind an .op2
+hostile files too: FIFOs named .op2 and .csv, /dev/zero as the PSD or behind an .op2
 link, a modal file whose header nests 1e5 deep (it raised RecursionError), and a mode
 range past 2^63 (it raised OverflowError).
 

@@ -1,4 +1,4 @@
-"""Hostile participants and hostile files (issue 13), tried on a real node process.
+"""Hostile participants and hostile files, tried on a real node process.
 
 A participant in this process (another process than the node's) sets the node's parameters
 through its parameter services, and sends requests and goals:
