@@ -155,9 +155,10 @@ class NodeUnderTest:
 
 
 def client_qos():
-    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    """The project's client QoS (`randvib_ros.client.client_qos`)."""
+    from randvib_ros.node.client import client_qos as project_client_qos
 
-    return QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+    return project_client_qos()
 
 
 def padded_modes(source: Path, count: int, log: Path) -> dict:

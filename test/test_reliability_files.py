@@ -36,7 +36,6 @@ from randvib_interfaces.msg import ModelInfo
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from ros_support import TIMEOUT_S, Client, Process, node_command, ros_context
 
 from randvib_ros.core.analysis import RandvibWarning, evaluate_component
@@ -44,16 +43,13 @@ from randvib_ros.core.psd import MAX_BREAKPOINT_CHARS, MAX_BREAKPOINTS, preset_p
 from randvib_ros.core.units import accel_to_g
 from randvib_ros.io.modal_file import content_hash, model_hash, write_modal_file
 from randvib_ros.io.models import DEFAULT_MODEL, load_model
+from randvib_ros.node.client import client_qos
 from randvib_ros.recording.reader import LogReader
 
 NS = '/hostile'
 TARGET = f'{NS}/randvib'
 GOOD = dict(node_id=8, direction='x', hard_mounted_frequency=144.4, mass_ratio=0.01)
 
-
-def client_qos() -> QoSProfile:
-    """Reliable, keep-all: no reply is dropped whatever the number of clients."""
-    return QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
 
 
 class Graph:

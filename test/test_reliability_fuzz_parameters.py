@@ -26,7 +26,6 @@ from randvib_interfaces.msg import ModelInfo
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from ros_support import TIMEOUT_S, Client, Process, node_command, ros_context
 
 from randvib_ros.core.analysis import RandvibWarning, evaluate_component
@@ -35,6 +34,7 @@ from randvib_ros.core.units import accel_to_g
 from randvib_ros.io import input_files
 from randvib_ros.io.modal_file import write_modal_file
 from randvib_ros.io.models import DEFAULT_MODEL, load_model
+from randvib_ros.node.client import client_qos
 from randvib_ros.node.settings import PARAMETERS
 
 SCALE = float(os.environ.get('RANDVIB_FUZZ_SCALE', '1'))
@@ -59,10 +59,6 @@ FILE_SUBJECTS = {kind.label for kind in input_files.FILE_KINDS} | {
 class FuzzReport(UserWarning):
     """How many parameter changes the fuzzer tried (shown in pytest's warnings summary)."""
 
-
-def client_qos() -> QoSProfile:
-    """Reliable, keep-all: no reply is dropped whatever the number of clients."""
-    return QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
 
 
 def make_files(root: Path) -> dict:
