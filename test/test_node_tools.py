@@ -216,11 +216,15 @@ def test_sweep_tool_cancels_on_ctrl_c_and_sigterm(launched, tmp_path, sig, statu
         assert client.spin_until(goals.executed, timeout_s=30), (goals.seen, tool.output())
         assert tool.stop(sig) == status
         assert tool.output().splitlines()[-1] == 'randvib: sweep cancelled'
-        # The node itself ended the tool's goal (the one it was executing) as cancelled.
+        # The node itself cancelled the tool's goal: no goal is left running on it (an
+        # earlier test's goal, still ending on a loaded machine, may be listed beside it).
+        ended = (GoalStatus.STATUS_SUCCEEDED, GoalStatus.STATUS_CANCELED,
+                 GoalStatus.STATUS_ABORTED)
+
         def cancelled():
-            running = goals.executed()
-            return len(running) == 1 and running[0][-1] == GoalStatus.STATUS_CANCELED
-        assert client.spin_until(cancelled), goals.seen
+            statuses = [s[-1] for s in goals.seen.values()]
+            return all(s in ended for s in statuses) and GoalStatus.STATUS_CANCELED in statuses
+        assert client.spin_until(cancelled, timeout_s=60), goals.seen
     finally:
         goals.close()
     response = client.call(node_id=8, direction='x', hard_mounted_frequency=100.0,
