@@ -8,7 +8,7 @@
     psd: 'paper'                  # paper | gevs-qual | gevs-acceptance | CSV path | 'F:S,F:S' [Hz:g^2/Hz]
     damping_ratio: 0.05           # [-] modal damping ratio zeta, in (0, 1); Q = 1 / (2 zeta)
     modes: 'all'                  # all | auto (the paper's 1 % rule) | 1-based numbers '1-5,7'
-    method: 'modal'               # modal | paper (Eq. 19 as printed)
+    method: 'modal'               # 'modal', 'paper' or 'receptance' (see the README's Methods)
     log_flush: 'chunk'            # chunk | message (each call logged before its reply) | fsync
     # Folders for run-time changes (start-up only, read-only): a model or PSD file set at run
     # time must lie inside data_dir, a log_path inside log_dir; empty = none may be named.

@@ -162,7 +162,18 @@ def test_sweep_masses_in_kg():
     (['evaluate', '--node', '8', '--fc', '100', '--mu', '0.01', '--psd', '10:0.1,5:0.1'],
      'randvib: error: psd frequencies must increase strictly, got 10.0 then 5.0 Hz'),
     (['evaluate', '--node', '8', '--fc', '100', '--mu', '0.01', '--damping', 'high'],
-     "randvib: error: damping must be a ratio or a table F:Z,F:Z, got 'high'"),
+     "randvib: error: damping must be a ratio in (0, 1) or a table 'F:Z,F:Z' [Hz:-], got "
+     "'high'"),
+    (['evaluate', '--node', '8', '--fc', '100', '--mu', '0.01', '--damping', '0'],
+     'randvib: error: damping_ratio must be in (0, 1), got 0.0'),
+    (['evaluate', '--node', '8', '--fc', '100', '--mu', '0.01', '--psd', 'nofile.csv'],
+     "randvib: error: psd file must exist, got no file 'nofile.csv'"),
+    (['evaluate', '--node', '8', '--fc', '100', '--mu', '0.01', '--modes', '5-1'],
+     "randvib: error: modes ranges must run from low to high, got reversed range '5-1'"),
+    (['tune', '--node', '8', '--mu', '0.01', '--allowable', '-1'],
+     'randvib: error: allowable must be finite and positive [g], got -1.0'),
+    (['rank', '--mu', '0.01', '--fc-min', '0'],
+     'randvib: error: fc_min must be finite and positive [Hz], got 0.0'),
     (['evaluate', '--node', '8', '--fc', '100', '--mu', '0.01', '--model', 'builtin:bridge'],
      'randvib: error: model'),
     (['sweep', '--node', '8', '--fc', '1:2:x', '--mu', '0.01'],
@@ -208,7 +219,8 @@ def test_envelope_json_csv_and_plot(tmp_path):
 
 def test_rank_text_puts_node_8_first():
     lines = run('rank', '--mu', '0.001', '--fc-min', '100', '--fc-max', '200').stdout.splitlines()
-    assert lines[1].split()[:3] == ['1', '8', 'x']
+    header = lines.index('rank  node  direction  excitation  envelope [g]  at f_c [Hz]')
+    assert lines[header + 1].split()[:3] == ['1', '8', 'x']
 
 
 def test_rank_json_and_plot(tmp_path):

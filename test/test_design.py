@@ -93,3 +93,85 @@ def test_interface_force(truss, paper_psd):
     force_ms = np.sum(0.5 * (load.interface_force_psd[1:] + load.interface_force_psd[:-1])
                       * np.diff(f))
     assert np.sqrt(force_ms) == pytest.approx(load.interface_force_rms, rel=0.01)
+
+
+def test_tuning_says_when_the_least_sigma_is_a_bound(truss, paper_psd):
+    from randvib_ros.core.analysis import RandvibWarning
+
+    soft = tune_connection(truss, paper_psd, fc_bounds_hz=paper_psd.band_hz, mu=0.01,
+                           node_id=8, direction='x')
+    assert soft.best_on_bound == 'lower' and soft.best_fc_hz == pytest.approx(1.0, rel=1e-3)
+    assert soft.meets_allowable
+    inside = tune_connection(truss, paper_psd, fc_bounds_hz=(230.0, 320.0), mu=0.01,
+                             node_id=8, direction='x')
+    assert inside.best_on_bound is None and 230 < inside.best_fc_hz < 320
+    # Above the band's top mode sigma still falls toward stiffer connections: the bound.
+    with pytest.warns(RandvibWarning, match='fc range 600-900 Hz lies outside the PSD band'):
+        stiff = tune_connection(truss, paper_psd, fc_bounds_hz=(600.0, 900.0), mu=0.01,
+                                node_id=8, direction='x', allowable=5 * 9.80665)
+    assert stiff.best_on_bound == 'upper'
+    assert not stiff.meets_allowable and stiff.best_sigma > stiff.allowable
+    assert stiff.avoid_hz == [stiff.fc_bounds_hz]                   # the whole range
+
+
+def test_an_fc_range_outside_the_band_warns_and_drops_what_does_not_apply(truss, paper_psd):
+    from randvib_ros.core.analysis import RandvibWarning
+
+    with pytest.warns(RandvibWarning, match=r'^fc range 600-700 Hz lies outside the PSD band '
+                                            r"1-500 Hz: Miles' estimate is zero there$"):
+        curve = mass_acceleration_curve(truss, paper_psd, mu=[1e-3], node_id=8, direction='x',
+                                        fc_bounds_hz=(600.0, 700.0))
+    assert curve.miles_sigma == 0 and not curve.miles_applies
+    assert curve.asymptote is None                   # mode 3 (144 Hz) is not in the range
+    assert curve.fc_bounds_hz == (600.0, 700.0)
+    with pytest.warns(RandvibWarning, match='fc range 300-700 Hz reaches outside'):
+        partly = mass_acceleration_curve(truss, paper_psd, mu=[1e-3], node_id=8,
+                                         direction='x', fc_bounds_hz=(300.0, 700.0))
+    assert partly.miles_applies and partly.asymptote is None
+
+
+def test_derived_test_spec_follows_the_gevs_conventions(truss):
+    from randvib_ros.core.design import (
+        TEST_SPEC_MAX_SLOPE_DB_PER_OCTAVE,
+        WORKMANSHIP_FLOOR,
+        derive_test_spec,
+    )
+    from randvib_ros.core.psd import preset_psd
+
+    gevs = preset_psd('gevs-qual')
+    load = evaluate_component(truss, gevs, node_id=8, direction='x', mass_ratio=0.01,
+                              hard_mounted_frequency_hz=144.4)
+    f, mount = load.freq_hz, load.interface_psd
+    bare = envelope_spec(f, mount, 6)
+    assert np.min(bare.slopes_db_per_octave) < -40          # what a controller refuses
+    for floor in (WORKMANSHIP_FLOOR, None):
+        derived = derive_test_spec(f, mount, 6, floor=floor)
+        spec = derived.spec
+        assert len(spec.freq_hz) <= 6 and spec.band_hz == (20.0, 2000.0)
+        assert np.all(np.abs(spec.slopes_db_per_octave)
+                      <= TEST_SPEC_MAX_SLOPE_DB_PER_OCTAVE * (1 + 1e-9))
+        assert np.all(spec(f) >= mount * (1 - 1e-9))
+        assert derived.covered_mean_square == pytest.approx(load.interface_sigma**2, rel=0.01)
+        assert derived.mean_square_ratio > 1
+        assert derived.notes[0].startswith('enveloping in ')
+    # Without a floor, the limit replaces the mount PSD's steep roll-off, and says so.
+    assert derived.slope_limited and derived.unlimited_slope_db_per_octave < -25
+    assert any(note.startswith('slopes held within +/-25 dB/oct') for note in derived.notes)
+    floored = derive_test_spec(f, mount, 6)
+    inside = (f >= 20) & (f <= 2000)
+    assert np.all(floored.spec(f[inside]) >= WORKMANSHIP_FLOOR(f[inside]) * (1 - 1e-9))
+    assert floored.floor_raised_hz and floored.floor_raised_hz[-1][1] == 2000.0
+    assert floored.spec.level[-1] == pytest.approx(WORKMANSHIP_FLOOR(2000.0))   # not 7.7e-7
+    assert any(note.startswith('raised to the floor') for note in floored.notes)
+    for count in (1, 13, 1000):
+        with pytest.raises(InputError, match=rf'^test_spec breakpoints must be from 2 to 12 '
+                                             rf'\[-\], got {count}$'):
+            derive_test_spec(f, mount, count)
+
+
+def test_workmanship_floor_is_the_standards_6_8_grms():
+    from randvib_ros.core.design import WORKMANSHIP_FLOOR
+
+    assert accel_to_g(WORKMANSHIP_FLOOR.rms()) == pytest.approx(6.78, abs=0.01)
+    assert WORKMANSHIP_FLOOR.slopes_db_per_octave.tolist() == pytest.approx([3.01, 0, -3.01],
+                                                                            abs=0.01)

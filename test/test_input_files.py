@@ -172,8 +172,8 @@ def test_psd_tables_are_bounded(tmp_path):
     assert len(resolve_psd(full).freq_hz) == MAX_BREAKPOINTS
     wide = tmp_path / 'wide.csv'
     wide.write_text('20,0.1\n' + '9' * 200_000 + ',0.1\n2000,0.1\n')
-    with pytest.raises(InputError, match=r'^psd file must be a CSV table, got field larger than '
-                                         r'field limit \(131072\) in '):
+    with pytest.raises(InputError, match=r'^psd frequency must be finite and positive \[Hz\], '
+                                         r'got inf$'):
         read_psd_csv(str(wide))
 
 

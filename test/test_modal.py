@@ -108,6 +108,11 @@ def test_mode_spec_parsing():
     assert parse_mode_spec('') == 'all'
     with pytest.raises(InputError, match=r"modes must be .* got 'one'"):
         parse_mode_spec('one')
+    with pytest.raises(InputError, match=r"^modes ranges must run from low to high, got "
+                                         r"reversed range '5-1'$"):
+        parse_mode_spec('5-1')
+    with pytest.raises(InputError, match=r"got reversed range '9-7' in '1-3,9-7'$"):
+        parse_mode_spec('1-3,9-7')
 
 
 @pytest.mark.parametrize('spec', [[0], [25], []])

@@ -314,6 +314,24 @@ def test_bad_sources_and_options(tmp_path, capsys, source, error, match):
     _one_line_error(capsys, ['modes', '--model', source], match)
 
 
+@pytest.mark.parametrize('content', [b'not a zip archive at all', b'', b'\x80\x04K\x01.'])
+def test_a_file_that_is_no_archive_is_said_so_without_pickles(tmp_path, capsys, content):
+    path = tmp_path / 'garbage.npz'
+    path.write_bytes(content)
+    match = (r'^modal file must be a complete \.npz archive \(a zip file\), got garbage\.npz, '
+             r'which is not a zip archive$')
+    with pytest.raises(ModelError, match=match) as caught:
+        load_model(str(path))
+    assert 'pickle' not in str(caught.value)
+    load_model.cache_clear()
+    _one_line_error(capsys, ['modes', '--model', str(path)], match[1:-1])
+    matrix = tmp_path / 'K.npz'
+    matrix.write_bytes(content)
+    with pytest.raises(ModelError, match=r'^matrix file must be a complete \.npz archive \(a zip '
+                                         r'file\), got K\.npz, which is not a zip archive$'):
+        fe_files.read_matrix(matrix)
+
+
 def test_a_plain_npz_is_not_a_modal_file(tmp_path):
     np.savez(tmp_path / 'arrays.npz', x=np.arange(3))
     assert not modal_file.is_modal_file(tmp_path / 'arrays.npz')

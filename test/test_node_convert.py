@@ -136,7 +136,11 @@ def test_response_carries_the_core_result_in_g(truss, paper_psd, defaults):
     for field in ('sigma_g', 'miles_sigma_g', 'miles_ratio', 'interface_sigma_g',
                   'bare_sigma_g', 'modes_used', 'coupled_frequencies_hz', 'warnings'):
         assert message_to_dict(response)[field] == expected[field], field
-    assert response.peak_g == expected['peak_3sigma_g']
+    # One name per quantity: peak_g is the 3-sigma peak, expected_peak_g the expected
+    # largest peak over peak_duration_s, as the command line's JSON names them.
+    assert response.peak_g == expected['peak_3sigma_g'] == 3 * expected['sigma_g']
+    assert response.expected_peak_g == expected['expected_peak_g'] > response.peak_g
+    assert response.peak_duration_s == expected['peak_duration_s'] == 120.0
     assert response.component_mass_used == 0.5
     assert response.mass_ratio_used == expected['mass_ratio']
     assert list(response.frequency_hz) == expected['frequency_hz']
@@ -325,3 +329,22 @@ def test_files_named_by_a_run_time_file_are_confined_too(folders):
                                  changed={'model'})
     # The same folder named at start-up (by the operator) loads.
     assert settings_from_parameters({'model': str(data / 'fe')}).model.mode_count > 0
+
+
+def test_verify_compares_only_the_fields_a_log_has(truss, paper_psd, defaults):
+    from types import SimpleNamespace
+
+    from randvib_ros.node.bag import compared_fields
+
+    request = EvaluateComponent.Request(node_id=8, direction='x', hard_mounted_frequency=144.4,
+                                        mass_ratio=0.001)
+    recomputed = response_from_load(evaluate_component(truss, paper_psd,
+                                                       **request_to_kwargs(request, defaults)))
+    fields = list(recomputed.get_fields_and_field_types())
+    assert compared_fields(recomputed, recomputed) == (fields, [])
+    # A log recorded before the expected peak was part of the response.
+    older = SimpleNamespace(**{name: getattr(recomputed, name) for name in fields
+                               if name not in ('expected_peak_g', 'peak_duration_s')})
+    assert compared_fields(recomputed, older) == (
+        [n for n in fields if n not in ('expected_peak_g', 'peak_duration_s')],
+        ['expected_peak_g', 'peak_duration_s'])

@@ -85,6 +85,33 @@ def test_csv_file(tmp_path):
     assert psd.name == 'spec.csv'
 
 
+@pytest.mark.parametrize('text', [
+    '20 0.026\n50 0.16\n800 0.16\n2000 0.026\n',                  # spaces: no row lost
+    'frequency level\n20\t0.026\n50\t0.16\n800  0.16\n2000 ; 0.026\n',
+    '20;0.026\n50;0.16\n800;0.16\n2000;0.026\n',
+])
+def test_tables_separated_by_spaces_tabs_or_semicolons(tmp_path, text):
+    path = tmp_path / 'spec.txt'
+    path.write_text(text)
+    psd = read_psd_csv(str(path))
+    assert psd.freq_hz.tolist() == [20.0, 50.0, 800.0, 2000.0]
+    assert psd.rms() == pytest.approx(preset_psd('gevs-qual').rms())
+
+
+def test_a_numeric_first_row_is_never_taken_for_a_header(tmp_path):
+    path = tmp_path / 'spec.csv'
+    path.write_text('20\n50,0.16\n2000,0.026\n')
+    with pytest.raises(InputError, match='got a non-numeric row 1 '):
+        read_psd_csv(str(path))
+
+
+@pytest.mark.parametrize('value', ['nofile.csv', 'specs/qual.txt', './x'])
+def test_a_missing_file_is_said_so(tmp_path, monkeypatch, value):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(InputError, match=f"^psd file must exist, got no file '{value}'$"):
+        resolve_psd(value)
+
+
 def test_bad_csv_files(tmp_path):
     bad = tmp_path / 'bad.csv'
     bad.write_text('20,0.1\n50,oops\n')

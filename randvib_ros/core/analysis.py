@@ -43,7 +43,7 @@ POINTS_PER_OCTAVE = 48
 """Density of the default output frequency grid [1/octave]."""
 
 DEFAULT_DURATION_S = 120.0
-"""Test duration for the expected peak [s] (a typical qualification run per axis)."""
+"""Test duration for the expected largest peak [s] (a typical qualification run per axis)."""
 
 MAX_MASS_RATIO = 1.0
 """Largest component-to-structure mass ratio accepted [-]."""
@@ -455,7 +455,7 @@ def evaluate_component(model: ModalModel, psd: PsdSpec, *, freq_hz=None,
         Output grid for the PSD arrays [Hz]; default `default_output_grid`. RMS values never
         depend on it (they are integrated exactly).
     duration_s : float
-        Duration for the expected peak [s].
+        Duration for the expected largest peak [s].
     placements : PlacementCache, optional
         Placements of this model and PSD already resolved (a server answering many requests
         keeps one); without it the placement is resolved for this call only.

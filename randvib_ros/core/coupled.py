@@ -28,7 +28,14 @@ from randvib_ros.core.errors import InputError, show
 from randvib_ros.core.secular import solve_one
 from randvib_ros.core.spectral import ModalTransfer, moment_rows, power_rows
 
-METHODS = ('modal', 'paper', 'receptance')
+METHOD_SUMMARIES = {
+    'modal': 'the coupled modal response, the default',
+    'paper': 'Eq. 19 as printed',
+    'receptance': 'rank-one coupling, structure and component damped separately',
+}
+"""One line per method, for command help, parameter descriptions and interface comments."""
+
+METHODS = tuple(METHOD_SUMMARIES)
 """Named ways of turning the coupled response into accelerations.
 
 'modal' (the default): absolute accelerations taken directly from the coupled modal
@@ -47,6 +54,18 @@ heavy, soft-mounted components.
 fixed-base modes and the component's dashpot damped separately; its cost per component does
 not grow with the number of modes.
 """
+
+
+def method_list(summaries: bool = False) -> str:
+    """
+    The methods as text, "'modal', 'paper' or 'receptance'", each with its summary if asked.
+
+    Every list of methods a user reads (command help, the node's parameter description, the
+    interface comments, config/randvib.yaml) is this text, so none forgets a method.
+    """
+    names = [f"'{name}'" + (f' ({METHOD_SUMMARIES[name]})' if summaries else '')
+             for name in METHODS]
+    return f'{", ".join(names[:-1])} or {names[-1]}' if len(names) > 1 else names[0]
 
 
 @dataclass(frozen=True)

@@ -8,15 +8,22 @@ and a test specification for the component.
 from __future__ import annotations
 
 from dataclasses import dataclass
+import warnings
 
 import numpy as np
 
-from randvib_ros.core.analysis import Placement, resolve_placement, validate_components
+from randvib_ros.core.analysis import (
+    Placement,
+    RandvibWarning,
+    resolve_placement,
+    validate_components,
+)
 from randvib_ros.core.errors import require
 from randvib_ros.core.estimates import LightComponentAsymptote, light_component_asymptote
 from randvib_ros.core.modal import ModalModel
-from randvib_ros.core.psd import PsdSpec
+from randvib_ros.core.psd import OCTAVE_DB, PsdSpec, psd_from_g2
 from randvib_ros.core.sweep import (
+    ENVELOPE_FC_RTOL,
     Progress,
     SweepCancelled,
     component_mean_squares,
@@ -24,7 +31,7 @@ from randvib_ros.core.sweep import (
     refine_maxima,
     sigma_function,
 )
-from randvib_ros.core.units import DIRECTIONS
+from randvib_ros.core.units import DIRECTIONS, STANDARD_GRAVITY
 
 ENVELOPE_POINTS_PER_OCTAVE = 24
 """Density of the f_c grid searched for envelope maxima [1/octave] (refined afterwards)."""
@@ -36,9 +43,27 @@ def fc_search_grid(model: ModalModel, psd: PsdSpec, bounds_hz: tuple[float, floa
     f_lo, f_hi = bounds_hz or psd.band_hz
     require(0 < f_lo < f_hi and np.isfinite(f_hi), 'fc bounds',
             'be finite, positive and increasing [Hz]', (f_lo, f_hi))
+    note = fc_band_note((f_lo, f_hi), psd)
+    if note:
+        warnings.warn(note, RandvibWarning, stacklevel=3)
     count = int(np.ceil(points_per_octave * np.log2(f_hi / f_lo))) + 1
     modes = model.frequencies_hz[(model.frequencies_hz > f_lo) & (model.frequencies_hz < f_hi)]
     return np.unique(np.r_[np.geomspace(f_lo, f_hi, count), modes])
+
+
+def fc_band_note(bounds_hz: tuple[float, float], psd: PsdSpec) -> str:
+    """
+    The warning for an f_c range [Hz] reaching outside the PSD band, or '' when it does not.
+
+    There the base input is zero: Miles' estimate is zero and only the structure's modes
+    inside the band drive the component.
+    """
+    (f_lo, f_hi), (band_lo, band_hi) = bounds_hz, psd.band_hz
+    if band_lo <= f_lo and f_hi <= band_hi:
+        return ''
+    where = ('lies outside' if f_hi < band_lo or f_lo > band_hi else 'reaches outside')
+    return (f'fc range {f_lo:g}-{f_hi:g} Hz {where} the PSD band {band_lo:g}-{band_hi:g} Hz: '
+            "Miles' estimate is zero there")
 
 
 @dataclass(frozen=True)
@@ -68,7 +93,10 @@ class MassAccelerationCurve:
     limit_fc_hz : float
         Where that limit's maximum lies [Hz].
     asymptote : LightComponentAsymptote or None
-        Sec. III.B's single-dominant-mode estimate, for a single input.
+        Sec. III.B's single-dominant-mode estimate, for a single input whose dominant mode
+        lies within the f_c range (else it says nothing about the range).
+    fc_bounds_hz : (float, float)
+        The f_c range searched [Hz].
 
     """
 
@@ -80,6 +108,12 @@ class MassAccelerationCurve:
     limit_sigma: float
     limit_fc_hz: float
     asymptote: LightComponentAsymptote | None
+    fc_bounds_hz: tuple[float, float]
+
+    @property
+    def miles_applies(self) -> bool:
+        """Whether the f_c range meets the PSD band, so that Miles' line means something."""
+        return self.miles_sigma > 0
 
 
 def mass_acceleration_curve(model: ModalModel, psd: PsdSpec, *, mu=None, component_mass=None,
@@ -111,11 +145,15 @@ def mass_acceleration_curve(model: ModalModel, psd: PsdSpec, *, mu=None, compone
     grid = fc_search_grid(model, psd, fc_bounds_hz)
     # The last row is the mu -> 0 limit: a massless component does not load the structure.
     sigma, fc = envelope_over_fc(where, psd, np.r_[masses, 0.0], grid, progress)
+    asymptote = dominant_mode_asymptote(model, psd, where)
+    if asymptote is not None and not grid[0] <= model.frequencies_hz[
+            asymptote.mode_number - 1] <= grid[-1]:
+        asymptote = None                # a light component tuned to a mode outside the range
     return MassAccelerationCurve(
         mu=ratios, component_mass=masses, sigma=sigma[:-1], fc_hz=fc[:-1],
         miles_sigma=float(miles_sigmas(where, psd, grid).max()),
-        limit_sigma=float(sigma[-1]), limit_fc_hz=float(fc[-1]),
-        asymptote=dominant_mode_asymptote(model, psd, where))
+        limit_sigma=float(sigma[-1]), limit_fc_hz=float(fc[-1]), asymptote=asymptote,
+        fc_bounds_hz=(float(grid[0]), float(grid[-1])))
 
 
 def envelope_over_fc(where: Placement, psd: PsdSpec, component_mass: np.ndarray,
@@ -231,7 +269,8 @@ class Tuning:
     avoid_hz : list of (float, float)
         f_c intervals where sigma exceeds `allowable` [Hz] (ends interpolated on the grid).
     best_fc_hz : float
-        f_c of least sigma within the bounds [Hz].
+        f_c of least sigma within the bounds [Hz] (the best choice only when
+        `meets_allowable`; `best_on_bound` says when it is a bound of the search).
     best_sigma : float
         That sigma [m/s^2].
     best_stiffness : float
@@ -249,6 +288,29 @@ class Tuning:
     best_sigma: float
     best_stiffness: float
     component_mass: float
+
+    @property
+    def fc_bounds_hz(self) -> tuple[float, float]:
+        """The f_c range searched [Hz]."""
+        return float(self.fc_hz[0]), float(self.fc_hz[-1])
+
+    @property
+    def meets_allowable(self) -> bool:
+        """Whether some f_c in the range keeps sigma at or below the allowable."""
+        return bool(self.best_sigma <= self.allowable)
+
+    @property
+    def best_on_bound(self) -> str | None:
+        """
+        Say 'lower' or 'upper' when the least sigma lies on a bound of the search, else None.
+
+        Sigma then still falls beyond that bound: the range, not the structure, decides the
+        answer.
+        """
+        for name, bound in zip(('lower', 'upper'), self.fc_bounds_hz):
+            if abs(self.best_fc_hz / bound - 1) <= ENVELOPE_FC_RTOL:
+                return name
+        return None
 
 
 def tune_connection(model: ModalModel, psd: PsdSpec, *, fc_bounds_hz: tuple[float, float],
@@ -281,7 +343,7 @@ def tune_connection(model: ModalModel, psd: PsdSpec, *, fc_bounds_hz: tuple[floa
     # The minimum of sigma is the maximum of -sigma.
     neg_sigma, best_fc = refine_maxima(lambda m, f: -sigma_of(m, f), np.array([mass]), grid,
                                        -sigma[None, :])
-    limit = 0.5 * sigma.max() if allowable is None else float(allowable)
+    limit = float(0.5 * sigma.max()) if allowable is None else float(allowable)
     require(limit > 0 and np.isfinite(limit), 'allowable', 'be finite and positive [m/s^2]',
             allowable)
     return Tuning(fc_hz=grid, sigma=sigma, allowable=limit, avoid_hz=_intervals_above(
@@ -315,6 +377,171 @@ def _crossing(fc, sigma, k, limit) -> float:
 
 TEST_SPEC_BREAKPOINTS = 10
 """Default number of breakpoints of a derived test specification [-]."""
+
+TEST_SPEC_MAX_BREAKPOINTS = 12
+"""Most breakpoints a derived test specification may have [-]. Specifications in the GEVS and
+NASA-STD-7001 style are tables of a handful of straight log-log segments (GEVS's own
+component spectrum has four); a longer table only follows the PSD's ripples."""
+
+TEST_SPEC_MAX_SLOPE_DB_PER_OCTAVE = 25.0
+"""Steepest segment of a derived test specification [dB/octave], rising or falling. A shaker
+controller equalises the spectrum over analysis lines of finite width and cannot hold a
+steeper edge (the -44 dB/oct roll-off of a resonance peak, for one); the specification
+widens such a peak instead, which is conservative."""
+
+WORKMANSHIP_FLOOR = psd_from_g2([20.0, 80.0, 500.0, 2000.0], [0.01, 0.04, 0.04, 0.01],
+                                'NASA-STD-7001A / GEVS minimum workmanship, 20-2000 Hz')
+"""The minimum workmanship random vibration level of components [g^2/Hz]: 0.01 g^2/Hz at
+20 Hz, +3 dB/oct to 0.04 g^2/Hz over 80-500 Hz, -3 dB/oct to 0.01 g^2/Hz at 2000 Hz. A
+component test under GEVS (GSFC-STD-7000) or NASA-STD-7001 never runs below it; it is zero
+outside 20-2000 Hz, where those standards set no level."""
+
+
+@dataclass(frozen=True)
+class DerivedSpec:
+    """
+    A test specification derived from a PSD, with the rules it follows and what they cost.
+
+    Attributes
+    ----------
+    spec : PsdSpec
+        The breakpoints [Hz] and levels [(m/s^2)^2/Hz], at or above the PSD everywhere.
+    covered_mean_square : float
+        Mean square of the PSD it envelopes [(m/s^2)^2] (log-log between its samples).
+    unlimited_slope_db_per_octave : float
+        Steepest slope [dB/octave], signed, of the envelope in as many breakpoints without
+        the slope limit: what the limit replaced when it is the steeper.
+    max_breakpoints : int
+        Most breakpoints asked for [-] (at most `TEST_SPEC_MAX_BREAKPOINTS`).
+    max_slope_db_per_octave : float
+        Steepest segment allowed [dB/octave].
+    floor : PsdSpec or None
+        The level the specification never goes below, where it is defined.
+    floor_raised_hz : list of (float, float)
+        Frequency ranges [Hz] where the floor lies above the PSD.
+
+    """
+
+    spec: PsdSpec
+    covered_mean_square: float
+    unlimited_slope_db_per_octave: float
+    max_breakpoints: int
+    max_slope_db_per_octave: float
+    floor: PsdSpec | None
+    floor_raised_hz: list[tuple[float, float]]
+
+    @property
+    def mean_square_ratio(self) -> float:
+        """The specification's mean square over the enveloped PSD's [-]: the overtest."""
+        return self.spec.mean_square() / self.covered_mean_square
+
+    @property
+    def slope_limited(self) -> bool:
+        """Whether the slope limit changed the specification."""
+        return abs(self.unlimited_slope_db_per_octave) > self.max_slope_db_per_octave * (
+            1 + 1e-9)
+
+    @property
+    def notes(self) -> list[str]:
+        """What the specification gives up to follow its rules, one sentence each."""
+        grms = np.sqrt([self.spec.mean_square(), self.covered_mean_square]) / STANDARD_GRAVITY
+        notes = [f'enveloping in {len(self.spec.freq_hz)} breakpoints (at most '
+                 f'{self.max_breakpoints}) costs {self.mean_square_ratio:.2f} x the mean square '
+                 f'of the PSD ({grms[0]:.2f} vs {grms[1]:.2f} grms)']
+        if self.floor_raised_hz:
+            notes.append(f'raised to the floor where the PSD lies below it: '
+                         f'{_ranges_text(self.floor_raised_hz)}')
+        if self.slope_limited:
+            steepest = self.unlimited_slope_db_per_octave
+            notes.append(f'slopes held within +/-{self.max_slope_db_per_octave:g} dB/oct (the '
+                         f'envelope without the limit has {steepest:+.1f} dB/oct)')
+        return notes
+
+
+def derive_test_spec(freq_hz: np.ndarray, psd: np.ndarray,
+                     breakpoints: int = TEST_SPEC_BREAKPOINTS,
+                     floor: PsdSpec | None = WORKMANSHIP_FLOOR,
+                     max_slope_db_per_octave: float = TEST_SPEC_MAX_SLOPE_DB_PER_OCTAVE,
+                     name: str = 'test spec') -> DerivedSpec:
+    """
+    A test specification enveloping a PSD by the conventions of GEVS and NASA-STD-7001.
+
+    Parameters
+    ----------
+    freq_hz : (n,) float
+        Increasing frequencies [Hz].
+    psd : (n,) float
+        Levels to envelope [(m/s^2)^2/Hz], positive (the mount PSD with the component).
+    breakpoints : int
+        Most breakpoints, from 2 to `TEST_SPEC_MAX_BREAKPOINTS`.
+    floor : PsdSpec or None
+        Level never gone below where it is non-zero [(m/s^2)^2/Hz]; default
+        `WORKMANSHIP_FLOOR`; None for none.
+    max_slope_db_per_octave : float
+        Steepest segment allowed [dB/octave], positive.
+    name : str
+        Label of the specification.
+
+    Returns
+    -------
+    DerivedSpec
+
+    Notes
+    -----
+    The PSD is first raised to the floor, then to the least function above it whose log-log
+    slope stays within the limit (u(x_i) = max_j y_j - n |x_i - x_j| in log-log coordinates,
+    n the limit as a power-law exponent, by a forward and a backward pass). Every chord
+    between points of such a function has a slope within the limit, so `envelope_spec`
+    applied to it gives breakpoints within the limit too. The envelope without the slope
+    limit is computed as well, to say what the limit replaced.
+
+    """
+    require(2 <= breakpoints <= TEST_SPEC_MAX_BREAKPOINTS, 'test_spec breakpoints',
+            f'be from 2 to {TEST_SPEC_MAX_BREAKPOINTS} [-]', breakpoints)
+    require(max_slope_db_per_octave > 0, 'max_slope_db_per_octave', 'be positive [dB/oct]',
+            max_slope_db_per_octave)
+    f = np.asarray(freq_hz, float)
+    level = np.asarray(psd, float)
+    require(bool(np.all(level > 0)) and len(f) >= 2, 'psd', 'be positive at two or more '
+            'frequencies to envelope', level[:3].tolist())
+    if floor is not None:                     # the floor's corners enter the grid
+        corners = floor.freq_hz[(floor.freq_hz > f[0]) & (floor.freq_hz < f[-1])]
+        grid = np.union1d(f, corners)
+        level = np.exp(np.interp(np.log(grid), np.log(f), np.log(level)))
+        f = grid
+    floored = level if floor is None else np.maximum(level, floor(f))
+    slopes = envelope_spec(f, floored, breakpoints).slopes_db_per_octave
+    spec = envelope_spec(f, _slope_limited(f, floored, max_slope_db_per_octave / OCTAVE_DB),
+                         breakpoints, name)
+    return DerivedSpec(
+        spec=spec, covered_mean_square=PsdSpec(f, level).mean_square(),
+        unlimited_slope_db_per_octave=float(slopes[np.argmax(np.abs(slopes))]),
+        max_breakpoints=int(breakpoints), max_slope_db_per_octave=float(max_slope_db_per_octave),
+        floor=floor, floor_raised_hz=_ranges_where(f, floored > level * (1 + 1e-9)))
+
+
+def _slope_limited(f: np.ndarray, level: np.ndarray, exponent: float) -> np.ndarray:
+    """The least levels at or above `level` whose log-log slope stays within +/-`exponent`."""
+    x, y = np.log(f), np.log(level)
+    forward, backward = y.copy(), y.copy()
+    for k in range(1, len(x)):
+        forward[k] = max(y[k], forward[k - 1] - exponent * (x[k] - x[k - 1]))
+    for k in range(len(x) - 2, -1, -1):
+        backward[k] = max(y[k], backward[k + 1] - exponent * (x[k + 1] - x[k]))
+    return np.exp(np.maximum(forward, backward))
+
+
+def _ranges_where(f: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
+    """The frequency ranges [Hz] of the runs of `mask` (a lone point: a range of one)."""
+    ranges = []
+    edges = np.flatnonzero(np.diff(np.r_[False, mask, False].astype(int)))
+    for start, stop in zip(edges[::2], edges[1::2]):
+        ranges.append((float(f[start]), float(f[stop - 1])))
+    return ranges
+
+
+def _ranges_text(ranges: list[tuple[float, float]]) -> str:
+    return ', '.join(f'{lo:.4g}-{hi:.4g} Hz' if hi > lo else f'{lo:.4g} Hz' for lo, hi in ranges)
 
 
 def envelope_spec(freq_hz: np.ndarray, psd: np.ndarray,
@@ -442,6 +669,8 @@ def _remove_edge(vx: np.ndarray, vy: np.ndarray, i: int):
     if s1 <= s2:
         return None
     xm = (c2 - c1) / (s1 - s2)
+    if not vx[i] <= xm <= vx[i + 1]:      # nearly parallel neighbours: rounding, not a corner
+        return None
     return np.r_[vx[:i], xm, vx[i + 2:]], np.r_[vy[:i], s1 * xm + c1, vy[i + 2:]]
 
 

@@ -386,7 +386,11 @@ def parse_mode_spec(text: str) -> str | list[int]:
         if not (1 <= low <= MAX_MODE_NUMBERS and 1 <= high <= MAX_MODE_NUMBERS):
             raise InputError(f'modes must be 1-based mode numbers from 1 to {MAX_MODE_NUMBERS}, '
                              f'got {show(part.strip())}')
-        if len(numbers) + max(0, high - low + 1) > MAX_MODE_NUMBERS:
+        if high < low:
+            within = '' if part.strip() == text.strip() else f' in {show(text)}'
+            raise InputError(f'modes ranges must run from low to high, got reversed range '
+                             f'{show(part.strip())}{within}')
+        if len(numbers) + high - low + 1 > MAX_MODE_NUMBERS:
             raise InputError(f'modes must list at most {MAX_MODE_NUMBERS} mode numbers, got '
                              f'{show(text[:40] + "..." if len(text) > 40 else text)}')
         numbers.extend(range(low, high + 1))

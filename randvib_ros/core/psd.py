@@ -53,9 +53,6 @@ class PsdSpec:
         if freq.ndim != 1 or freq.shape != level.shape or len(freq) < 2:
             raise InputError('psd must have at least two breakpoints with one level each, got '
                              f'{freq.size} frequencies and {level.size} levels')
-        if len(freq) > MAX_BREAKPOINTS:
-            raise InputError(f'psd must have at most {MAX_BREAKPOINTS} breakpoints, got '
-                             f'{len(freq)}')
         bad = ~np.isfinite(freq) | (freq <= 0)
         if bad.any():
             raise InputError('psd frequency must be finite and positive [Hz], '
@@ -184,7 +181,15 @@ def parse_breakpoints(text: str, unit: str = 'g2') -> PsdSpec:
 
 
 def make_psd(freq_hz, level, unit: str, name: str) -> PsdSpec:
-    """Build a `PsdSpec` from levels in `unit`: 'g2' [g^2/Hz] or 'si' [(m/s^2)^2/Hz]."""
+    """
+    Build a `PsdSpec` from levels a user gave in `unit`: 'g2' [g^2/Hz] or 'si' [(m/s^2)^2/Hz].
+
+    The user's spectra are bounded to `MAX_BREAKPOINTS`; spectra the package derives (test
+    specifications, envelopes) are built as `PsdSpec` directly.
+    """
+    if len(freq_hz) > MAX_BREAKPOINTS:
+        raise InputError(f'psd must have at most {MAX_BREAKPOINTS} breakpoints, got '
+                         f'{len(freq_hz)}')
     if unit == 'g2':
         return psd_from_g2(freq_hz, level, name)
     if unit == 'si':

@@ -284,14 +284,20 @@ def npz_archive(stream, kind: FileKind, path):
     import numpy as np
 
     name = os.path.basename(os.fspath(path))
+    # numpy reads any file that is no zip archive as an array or a pickle, and refuses the
+    # pickle with a message that says nothing useful about a damaged file.
+    start = stream.tell()
+    magic = stream.read(4)
+    stream.seek(start)
+    if magic != b'PK\x03\x04':
+        raise kind.error(f'{kind.label} must be a complete .npz archive (a zip file), got '
+                         f'{name}, which is not a zip archive')
     try:
         archive = np.load(stream, allow_pickle=False)
     except (zipfile.BadZipFile, EOFError, OSError, ValueError) as exc:
         reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise kind.error(f'{kind.label} must be a complete .npz archive, got a truncated or '
                          f'damaged file {name} ({reason})') from None
-    if not hasattr(archive, 'zip'):
-        raise kind.error(f'{kind.label} must be a .npz archive, got a single array in {name}')
     with archive:
         unpacked = sum(info.file_size for info in archive.zip.infolist())
         if unpacked > kind.max_bytes:

@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-import csv
-import io
 import os
+import re
 
 from randvib_ros.core.errors import InputError, show
 from randvib_ros.core.psd import PRESET_NAMES, PsdSpec, make_psd, parse_breakpoints, preset_psd
@@ -45,29 +44,28 @@ def resolve_psd(spec: str, unit: str = 'g2') -> PsdSpec:
         return parse_breakpoints(text, unit)
     if os.path.exists(text):
         return read_psd_csv(text, unit)
+    if _names_a_file(text):
+        raise InputError(f'psd file must exist, got no file {show(spec)}')
     raise InputError(f'psd must be a preset ({", ".join(PRESET_NAMES)}), a CSV file or '
                      f"breakpoints 'F:S,F:S', got {show(spec)}")
 
 
 def read_psd_csv(path: str, unit: str = 'g2') -> PsdSpec:
     """
-    Read a two-column CSV of frequency [Hz] and level; a non-numeric header row is skipped.
+    Read a two-column table of frequency [Hz] and level; a non-numeric header row is skipped.
 
-    Comment lines start with '#'. The file is opened as `input_files.PSD_FILE` (a regular
-    file of at most 1 MiB).
+    Columns are separated by commas, semicolons, tabs or spaces; comment lines start with '#'.
+    The file is opened as `input_files.PSD_FILE` (a regular file of at most 1 MiB).
     """
     freq, level = [], []
     text = input_files.read_text(path, input_files.PSD_FILE)
-    try:
-        rows = [r for r in csv.reader(io.StringIO(text, newline=''))
-                if r and not r[0].lstrip().startswith('#')]
-    except csv.Error as exc:                     # a NUL byte, a field over 128 kB
-        raise InputError(f'psd file must be a CSV table, got {exc} in {path}') from None
+    rows = [_SEPARATORS.split(line.strip()) for line in text.splitlines()
+            if line.strip() and not line.lstrip().startswith('#')]
     for number, row in enumerate(rows, start=1):
         try:
             f, s = float(row[0]), float(row[1])
         except (ValueError, IndexError):
-            if number == 1:
+            if number == 1 and not _is_number(row[0]):
                 continue  # header
             # The row itself is not echoed: `psd` can be set remotely, and the reason goes back
             # to the caller, so echoing would disclose a line of any file the node can read.
@@ -77,3 +75,20 @@ def read_psd_csv(path: str, unit: str = 'g2') -> PsdSpec:
         freq.append(f)
         level.append(s)
     return make_psd(freq, level, unit, name=os.path.basename(path))
+
+
+_SEPARATORS = re.compile(r'[\s,;]+')
+"""Column separators of a PSD table: commas, semicolons, tabs or spaces, in any number."""
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _names_a_file(text: str) -> bool:
+    """Whether a `psd` value that is no preset nor breakpoints reads as a file path."""
+    return os.sep in text or '/' in text or bool(os.path.splitext(text)[1])

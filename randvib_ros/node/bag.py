@@ -320,7 +320,10 @@ def verify_log(reader: LogReader, sweeps: bool = True, progress=None) -> VerifyR
                 recomputed = response_from_error(str(exc))
             logged = decoded.response[0]
             if response_fields is None:
-                response_fields = list(recomputed.get_fields_and_field_types())
+                response_fields, missing = compared_fields(recomputed, logged)
+                if missing:
+                    report.notes.append('response fields not in the log (recorded before they '
+                                        f'existed), not compared: {", ".join(missing)}')
             report.requests += 1
             where = f'request {info.sequence_number} at {stamp / 1e9:.6f} s'
             for name in response_fields:
@@ -336,6 +339,17 @@ def _reported(items, total: int, progress):
         yield item
         if progress is not None:
             progress(done, total)
+
+
+def compared_fields(recomputed, logged) -> tuple[list[str], list[str]]:
+    """
+    The response fields to compare, and those the logged message lacks.
+
+    A log written before a field was added to the interface decodes with its own schema,
+    without that field: it is reported, not compared.
+    """
+    names = list(recomputed.get_fields_and_field_types())
+    return ([n for n in names if hasattr(logged, n)], [n for n in names if not hasattr(logged, n)])
 
 
 def _verify_sweep(report: VerifyReport, settings, logged, stamp_ns: int) -> None:

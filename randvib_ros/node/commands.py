@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import textwrap
 
+from randvib_ros.core.coupled import method_list
 from randvib_ros.core.units import DIRECTIONS
 from randvib_ros.io.output_files import PLOT_SUFFIXES, OutputPath
 from randvib_ros.io.progress import QUIET_HELP
@@ -78,7 +79,7 @@ def _add_request(parser, many: bool) -> None:
     parser.add_argument('--modes', default='',
                         help="'all', 'auto' or '1-5,7' (default: the node's modes)")
     parser.add_argument('--method', default='',
-                        help="'modal' or 'paper' (default: the node's method)")
+                        help=f"{method_list()} (default: the node's method)")
     parser.add_argument('--json', action='store_true', help='print one JSON object')
     if many:
         parser.add_argument('--fc', required=True,

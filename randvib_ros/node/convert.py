@@ -98,6 +98,8 @@ def response_from_load(load: ComponentLoad, response: EvaluateComponent.Response
     out.message = ''
     out.sigma_g = float(accel_to_g(load.sigma))
     out.peak_g = float(accel_to_g(load.peak_3sigma))
+    out.expected_peak_g = float(accel_to_g(load.expected_peak))
+    out.peak_duration_s = float(load.duration_s)
     out.miles_sigma_g = float(accel_to_g(load.miles_sigma))
     out.miles_ratio = float(load.miles_ratio)
     out.interface_sigma_g = float(accel_to_g(load.interface_sigma))

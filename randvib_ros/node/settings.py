@@ -15,7 +15,7 @@ from functools import cached_property
 import os
 
 from randvib_ros.core.analysis import PlacementCache
-from randvib_ros.core.coupled import METHODS
+from randvib_ros.core.coupled import METHODS, method_list
 from randvib_ros.core.damping import DEFAULT_DAMPING_RATIO, as_damping
 from randvib_ros.core.errors import InputError, require, show
 from randvib_ros.core.modal import MAX_MODE_SPEC_CHARS, ModalModel, parse_mode_spec
@@ -131,8 +131,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   f"'all', 'auto' or 1-based mode numbers of the model; at most "
                   f'{MAX_MODE_SPEC_CHARS} characters', max_chars=MAX_MODE_SPEC_CHARS),
     ParameterSpec('method', 'modal',
-                  "coupled method used when a request leaves method empty: 'modal' or 'paper' "
-                  '(Eq. 19 as printed)',
+                  f'coupled method used when a request leaves method empty: {method_list(True)}',
                   f"one of {', '.join(METHODS)}", max_chars=MAX_WORD_CHARS),
     ParameterSpec('max_sweep_points', DEFAULT_MAX_SWEEP_POINTS,
                   'largest sweep grid (fc_hz x mu) a goal may ask for; larger ones are refused '
