@@ -90,11 +90,13 @@ def assert_units(ax):
 
 
 def assert_legend_outside(fig):
-    """The legend sits below the axes: it hides no curve."""
+    """The legend sits below the axes (it hides no curve) and within the figure (none clipped)."""
     (legend,) = fig.legends
     fig.draw_without_rendering()                     # the constrained layout, as saved
     box, axes = legend.get_window_extent(), fig.axes[0].get_window_extent()
     assert box.y1 <= axes.y0
+    page = fig.bbox
+    assert page.x0 <= box.x0 and box.x1 <= page.x1 and page.y0 <= box.y0, (box, page)
 
 
 @pytest.fixture(scope='module')
@@ -228,6 +230,7 @@ def test_several_cases_overlay_as_in_fig_10(truss, curves, tmp_path):
         colour = lines[label].get_color()
         assert sum(line.get_color() == colour for line in drawn) >= 2
     assert sum(label.startswith('mu -> 0 limit') for label in lines) == 1
+    assert_legend_outside(fig)
     top = ax.get_ylim()[1]
     assert all(max(line.get_ydata(), default=0) < 0.95 * top for line in ax.get_lines())
     image = rendered(tmp_path / 'fig10.png')

@@ -140,8 +140,15 @@ def _input_lines(inputs: dict | None, placement: str = '') -> list[str]:
             f'PSD {inputs["psd"]["name"]}; {inputs["method"]} method, {zeta}, {mode_text}']
 
 
+LEGEND_COLUMN_CHARS = 44
+"""Longest label two legend columns hold side by side within the figure's width."""
+
+
 def _legend(fig: Figure, columns: int = 2) -> None:
-    """The legend below the axes, where it hides no curve."""
+    """The legend below the axes, where it hides no curve, in one column if a label is long."""
+    labels = [label for ax in fig.axes for label in ax.get_legend_handles_labels()[1]]
+    if max(map(len, labels), default=0) > LEGEND_COLUMN_CHARS:
+        columns = 1
     fig.legend(loc='outside lower center', ncols=columns, frameon=False)
 
 
@@ -235,8 +242,8 @@ def plot_mass_acceleration(curves, title: str = '', path: str | None = None, *,
             for style, label in ((LIMIT_STYLE, 'mu -> 0 limit (pale band)'),
                                  (ASYMPTOTE_STYLE, 'Sec. III.B asymptote'),
                                  (MILES_STYLE, "Miles' estimate (largest over f_c)")):
-                ax.plot([], [], color=REFERENCE_GREY, label=f'{label}, in the colour of its '
-                        'case', **style)
+                ax.plot([], [], color=REFERENCE_GREY, label=f'{label}, in its case colour',
+                        **style)
         masses = np.concatenate([c.component_mass for c in curves])
         _log_axis(ax.xaxis, masses.min(), masses.max())
         ax.set_ylim(0, 1.1 * max(tops))
