@@ -18,8 +18,8 @@
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
 
-  <test_depend>ament_flake8</test_depend>
-  <test_depend>ament_pep257</test_depend>
+  <!-- The linter is ruff (pyproject.toml: the pycodestyle, pyflakes and pydocstyle rules),
+       run by `make test`; no ament_flake8 or ament_pep257 tests run the same checks again. -->
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -27,7 +27,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'randvib = randvib_ros.cli:main',
+            'randvib = randvib_ros.commands.main:main',
             'randvib_node = randvib_ros.node.server:main',
         ],
     },

@@ -81,13 +81,9 @@ def recorder_cost(modes: list[str], calls: int, folder: str) -> dict:
     from randvib_ros.core.analysis import evaluate_component
     from randvib_ros.io.models import load_model
     from randvib_ros.io.psd_files import resolve_psd
-    from randvib_ros.node.convert import response_from_load
-    from randvib_ros.node.recorder import (
-        NodeRecorder,
-        RecordingConfig,
-        make_topic,
-        ros_type_name,
-    )
+    from randvib_ros.messages.convert import response_from_load
+    from randvib_ros.node.recorder import NodeRecorder, RecordingConfig
+    from randvib_ros.recording.schema import make_topic, ros_type_name
 
     model, psd = load_model('builtin:paper_truss'), resolve_psd('paper')
     requests, computed = [], []

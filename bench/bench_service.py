@@ -253,7 +253,7 @@ def core_rate(requests: int) -> dict:
     from randvib_ros.core.analysis import PlacementCache, evaluate_component
     from randvib_ros.io.models import load_model
     from randvib_ros.io.psd_files import resolve_psd
-    from randvib_ros.node.convert import response_from_load
+    from randvib_ros.messages.convert import response_from_load
 
     model, psd = load_model(), resolve_psd('paper')
     placements = PlacementCache(model, psd)            # as the node keeps one

@@ -17,7 +17,7 @@ TIMEOUT_S = 120.0
 
 def randvib_command(*argv: str) -> list[str]:
     """The `randvib` command line of the source tree's package."""
-    return [sys.executable, '-m', 'randvib_ros.cli', *argv]
+    return [sys.executable, '-m', 'randvib_ros.commands', *argv]
 
 
 class Terminal:

@@ -9,7 +9,7 @@ import pytest
 
 from randvib_ros import __version__
 
-RANDVIB = [sys.executable, '-m', 'randvib_ros.cli']
+RANDVIB = [sys.executable, '-m', 'randvib_ros.commands']
 
 
 def run(*args, check=True):

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import yaml
 
-from randvib_ros.cli import build_parser, main
+from randvib_ros.commands.main import build_parser, main
 from randvib_ros.core.analysis import resolve_placement
 from randvib_ros.core.coupled import METHODS, method_list
 from randvib_ros.core.psd import parse_breakpoints
@@ -277,7 +277,7 @@ def test_method_lists_come_from_the_core():
         assert method_list(summaries=True) in help_text
     call = next(a for a in subcommand('ros')._actions if a.dest == 'ros_command').choices['call']
     assert listed in next(a.help for a in call._actions if a.dest == 'method')
-    from randvib_ros.node.settings import PARAMETERS
+    from randvib_ros.messages.settings import PARAMETERS
 
     method = next(p for p in PARAMETERS if p.name == 'method')
     assert method_list(summaries=True) in method.description

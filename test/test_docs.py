@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import scipy.io
 
-from randvib_ros.cli import main
+from randvib_ros.commands.main import main
 from randvib_ros.core.truss import Truss, assemble_truss, paper_truss
 from randvib_ros.io.fe_files import read_fe_model
 

@@ -27,7 +27,7 @@ from randvib_ros.io.psd_files import is_breakpoint_text, read_psd_csv, resolve_p
 
 pytestmark = pytest.mark.usefixtures('private_model_cache')
 
-RANDVIB = [sys.executable, '-m', 'randvib_ros.cli']
+RANDVIB = [sys.executable, '-m', 'randvib_ros.commands']
 
 
 def finishes(call, timeout_s=20.0):

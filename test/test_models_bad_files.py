@@ -10,7 +10,7 @@ import pytest
 import scipy.io
 import scipy.sparse as sp
 
-from randvib_ros.cli import main
+from randvib_ros.commands.main import main
 from randvib_ros.core.errors import InputError, ModelError
 from randvib_ros.io import fe_files, input_files, modal_file
 from randvib_ros.io.models import DEFAULT_MODEL, load_fe_model, load_model

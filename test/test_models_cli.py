@@ -6,7 +6,7 @@ from conftest import OP2_FIXTURE
 import numpy as np
 import pytest
 
-from randvib_ros.cli import main
+from randvib_ros.commands.main import main
 from randvib_ros.io import fe_files
 from randvib_ros.io.models import DEFAULT_MODEL, load_fe_model
 

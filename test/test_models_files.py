@@ -15,7 +15,7 @@ from randvib_ros.core.analysis import evaluate_component
 from randvib_ros.core.psd import preset_psd
 from randvib_ros.io import fe_files, modal_file, models
 from randvib_ros.io.models import DEFAULT_CUTOFF_HZ, DEFAULT_MODEL, load_fe_model, load_model
-from randvib_ros.node.settings import settings_from_parameters
+from randvib_ros.messages.settings import settings_from_parameters
 from randvib_ros.validation import TABLE_1
 
 CASE = dict(node_id=8, direction='x', hard_mounted_frequency_hz=144.4, mass_ratio=0.001)

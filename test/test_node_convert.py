@@ -19,7 +19,7 @@ from randvib_ros.io import fe_files
 from randvib_ros.io.modal_file import write_modal_file
 from randvib_ros.io.models import DEFAULT_MODEL, load_fe_model
 from randvib_ros.io.report import load_to_dict, sweep_to_dict
-from randvib_ros.node.convert import (
+from randvib_ros.messages.convert import (
     goal_to_kwargs,
     grid_from_sweep_result,
     message_to_dict,
@@ -30,7 +30,7 @@ from randvib_ros.node.convert import (
     response_from_load,
     sweep_result_from_grid,
 )
-from randvib_ros.node.settings import (
+from randvib_ros.messages.settings import (
     PARAMETER_DEFAULTS,
     PARAMETERS,
     converted_value,
@@ -334,7 +334,7 @@ def test_files_named_by_a_run_time_file_are_confined_too(folders):
 def test_verify_compares_only_the_fields_a_log_has(truss, paper_psd, defaults):
     from types import SimpleNamespace
 
-    from randvib_ros.node.bag import compared_fields
+    from randvib_ros.commands.bag_log import compared_fields
 
     request = EvaluateComponent.Request(node_id=8, direction='x', hard_mounted_frequency=144.4,
                                         mass_ratio=0.001)

@@ -24,7 +24,7 @@ from randvib_ros.io.fe_files import write_fe_model
 from randvib_ros.io.modal_file import write_modal_file
 from randvib_ros.io.models import DEFAULT_MODEL, cutoff_for_psd, load_fe_model, load_model
 from randvib_ros.io.psd_files import resolve_psd
-from randvib_ros.node.convert import goal_to_kwargs, response_from_load
+from randvib_ros.messages.convert import goal_to_kwargs, response_from_load
 from randvib_ros.node.server import RandvibNode
 
 REQUEST = dict(node_id=8, direction='x', hard_mounted_frequency=144.4, mass_ratio=0.001)

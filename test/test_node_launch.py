@@ -10,11 +10,11 @@ from ros_support import ROOT, Client, Process, ros_context
 from ros_support import node_command as node_process_command
 import yaml
 
+from randvib_ros.commands.launch import load_launch, node_command, parse_launch
 from randvib_ros.core.analysis import evaluate_component
 from randvib_ros.core.errors import InputError
 from randvib_ros.io.psd_files import resolve_psd
-from randvib_ros.node.convert import response_from_load
-from randvib_ros.node.launch import load_launch, node_command, parse_launch
+from randvib_ros.messages.convert import response_from_load
 
 
 def node(**fields):
@@ -136,7 +136,7 @@ def test_a_stopping_signal_stops_the_nodes_and_exits_128_plus_its_number(tmp_pat
     namespace = f'stop_{sig.name.lower()}'
     launch_file = tmp_path / 'one.yaml'
     launch_file.write_text(yaml.safe_dump({'launch': [node(namespace=namespace)]}))
-    launcher = Process([sys.executable, '-m', 'randvib_ros.cli', 'ros', 'launch',
+    launcher = Process([sys.executable, '-m', 'randvib_ros.commands', 'ros', 'launch',
                         str(launch_file)], tmp_path / 'launch.log')
     deadline = time.monotonic() + 120
     while f'[{namespace}/randvib] [INFO]' not in launcher.output():      # the node is up

@@ -7,9 +7,9 @@ from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, Paramete
 from ros_support import Client, Process, node_command, ros_context
 import yaml
 
-from randvib_ros.cli import main
+from randvib_ros.commands.main import main
+from randvib_ros.commands.ros_graph import describe_text, params_document, typed_value
 from randvib_ros.core.errors import InputError
-from randvib_ros.node.graph import describe_text, params_document, typed_value
 
 
 def run(capsys, *argv):

@@ -11,13 +11,13 @@ from ros_support import node_command as node_process_command
 from terminal import Terminal, frames, randvib_command
 import yaml
 
-from randvib_ros.cli import main
+from randvib_ros.commands.main import main
 from randvib_ros.core.analysis import evaluate_component
 from randvib_ros.core.sweep import sweep_component
 from randvib_ros.core.units import accel_to_g
 from randvib_ros.io.models import CACHE_ENV, cutoff_for_psd, load_model
 from randvib_ros.io.psd_files import resolve_psd
-from randvib_ros.node.convert import message_to_dict, model_hash, response_from_load
+from randvib_ros.messages.convert import message_to_dict, model_hash, response_from_load
 
 LAUNCH_FILE = ROOT / 'launch' / 'truss_and_bracket.yaml'
 BRACKET = str(ROOT / 'examples' / 'bracket_fe')
@@ -34,7 +34,7 @@ def bracket():
 def launched(tmp_path_factory):
     """The example launch file's two nodes, /truss/randvib and /bracket/randvib."""
     folder = tmp_path_factory.mktemp('launch')
-    launcher = Process([sys.executable, '-m', 'randvib_ros.cli', 'ros', 'launch',
+    launcher = Process([sys.executable, '-m', 'randvib_ros.commands', 'ros', 'launch',
                         str(LAUNCH_FILE)], folder / 'launch.log',
                        env={CACHE_ENV: str(folder / 'cache')})
     with ros_context() as context:

@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from randvib_ros.cli import main
+from randvib_ros.commands.main import main
 from randvib_ros.core.errors import InputError
 from randvib_ros.io import modal_file
 from randvib_ros.io.models import DEFAULT_MODEL, load_model
@@ -66,7 +66,7 @@ def test_each_broken_rule_gives_one_line_naming_it(tmp_path, name, folder_ok, de
      "(no folder 'missing/dir')"),
 ])
 def test_bad_output_paths_exit_2_with_one_line_in_a_real_process(tmp_path, args, message):
-    result = subprocess.run([sys.executable, '-m', 'randvib_ros.cli', *args], cwd=tmp_path,
+    result = subprocess.run([sys.executable, '-m', 'randvib_ros.commands', *args], cwd=tmp_path,
                             capture_output=True, text=True, timeout=120)
     assert (result.returncode, result.stdout) == (2, ''), result.stderr
     assert result.stderr == f'randvib: error: {message}\n'

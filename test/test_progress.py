@@ -8,7 +8,7 @@ import subprocess
 import pytest
 from terminal import Terminal, frames, randvib_command
 
-from randvib_ros.io.progress import WIDTH, ProgressBar, duration_text, is_terminal
+from randvib_ros.commands.progress import WIDTH, ProgressBar, duration_text, is_terminal
 
 
 class FakeTerminal(io.StringIO):

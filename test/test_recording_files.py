@@ -21,19 +21,19 @@ import yaml
 from randvib_ros.core.analysis import evaluate_component
 from randvib_ros.core.errors import InputError
 from randvib_ros.core.sweep import sweep_component
-from randvib_ros.node.convert import (
+from randvib_ros.messages.convert import (
     goal_to_kwargs,
     model_info_from_model,
     response_from_load,
     sweep_result_from_grid,
 )
-from randvib_ros.node.interfaces import (
+from randvib_ros.messages.settings import settings_from_parameters
+from randvib_ros.node.recorder import NodeRecorder, RecordingConfig
+from randvib_ros.recording.interfaces import (
     definition_path,
     ensure_ament_prefix,
     written_field_type,
 )
-from randvib_ros.node.recorder import NodeRecorder, RecordingConfig, make_topic
-from randvib_ros.node.settings import settings_from_parameters
 from randvib_ros.recording.layout import (
     DEFINITION_DELIMITER,
     FLUSH_MODES,
@@ -45,6 +45,7 @@ from randvib_ros.recording.layout import (
 )
 from randvib_ros.recording.reader import LogReader, decoder_factory
 from randvib_ros.recording.replay import replay
+from randvib_ros.recording.schema import make_topic
 from randvib_ros.recording.writer import LogWriter, RecordingError, replace_own_file
 
 ensure_ament_prefix()
@@ -522,8 +523,9 @@ def test_file_size_limit_stops_writing_and_keeps_the_file_readable(tmp_path):
         import resource, signal, sys
         from rclpy.serialization import serialize_message
         from randvib_interfaces.msg import ModelInfo
-        from randvib_ros.node.interfaces import ensure_ament_prefix
-        from randvib_ros.node.recorder import NodeRecorder, RecordingConfig, make_topic
+        from randvib_ros.recording.interfaces import ensure_ament_prefix
+        from randvib_ros.node.recorder import NodeRecorder, RecordingConfig
+        from randvib_ros.recording.schema import make_topic
         from randvib_ros.recording.writer import LogWriter, RecordingError, replace_own_file
         ensure_ament_prefix()
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)

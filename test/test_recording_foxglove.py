@@ -19,7 +19,7 @@ from ros_support import Client, Process, ros_context, spinning
 from test_recording_files import OLD_LOG, assert_same
 from test_recording_node import CALLS, SWEEP
 
-from randvib_ros.cli import main as randvib
+from randvib_ros.commands.main import main as randvib
 from randvib_ros.node.server import RandvibNode
 from randvib_ros.recording.layout import REQUEST_RECEIVED, RESPONSE_SENT
 from randvib_ros.recording.reader import LogReader, decoder_factory
@@ -146,7 +146,7 @@ def test_old_log_replays(tmp_path):
         for topic, kind in OLD_TOPICS.items():
             client.node.create_subscription(kind, topic, lambda m, t=topic: got.append((t, m)),
                                             qos)
-        replayer = Process([sys.executable, '-m', 'randvib_ros.cli', 'bag', 'replay',
+        replayer = Process([sys.executable, '-m', 'randvib_ros.commands', 'bag', 'replay',
                             str(OLD_LOG), '--rate', '100', '--wait-for-subscribers', '10'],
                            tmp_path / 'replay.log')
         try:

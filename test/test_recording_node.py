@@ -37,11 +37,11 @@ from terminal import Terminal, frames, randvib_command
 from test_recording_files import assert_same
 
 from randvib_ros import __version__
-from randvib_ros.cli import main as randvib
-from randvib_ros.node.convert import model_hash
-from randvib_ros.node.recorder import make_topic
+from randvib_ros.commands.main import main as randvib
+from randvib_ros.messages.convert import model_hash
 from randvib_ros.recording.layout import METADATA_NAME, REQUEST_RECEIVED, RESPONSE_SENT
 from randvib_ros.recording.reader import LogReader, decoder_factory
+from randvib_ros.recording.schema import make_topic
 from randvib_ros.recording.writer import FLUSH_PERIOD_S, LogWriter
 
 CALLS = [
@@ -250,7 +250,7 @@ def test_replay_publishes_the_log_in_order(recorded, context, tmp_path):
     for topic, kind in types.items():
         client.node.create_subscription(kind, topic, lambda m, t=topic: got.append((t, m)), qos)
     started = time.monotonic()
-    replayer = Process([sys.executable, '-m', 'randvib_ros.cli', 'bag', 'replay',
+    replayer = Process([sys.executable, '-m', 'randvib_ros.commands', 'bag', 'replay',
                         str(recorded['log']), '--rate', '4', '--wait-for-subscribers', '10'],
                        tmp_path / 'replay.log')
     try:
@@ -484,7 +484,7 @@ def test_external_recorder_records_the_node_topics(tmp_path, context):
     recorder = None
     try:
         client.wait_ready()
-        recorder = Process([sys.executable, '-m', 'randvib_ros.cli', 'bag', 'record',
+        recorder = Process([sys.executable, '-m', 'randvib_ros.commands', 'bag', 'record',
                             '--target', '/ext/randvib', '-o', str(out), '--flush', 'message'],
                            tmp_path / 'rec.log')
         assert client.spin_until(lambda: 'recording /ext' in recorder.output(), timeout_s=20)

@@ -363,7 +363,7 @@ def test_a_changed_model_file_is_read_again_and_model_info_says_which(graph):
         assert graph.set('model', graph.startup_model).successful   # its start-up value
         assert graph.set('log_path', '').successful
     assert first.model_hash == model_hash(truss) != second.model_hash == model_hash(stiffer)
-    command = subprocess.run([sys.executable, '-m', 'randvib_ros.cli', 'evaluate', '--model',
+    command = subprocess.run([sys.executable, '-m', 'randvib_ros.commands', 'evaluate', '--model',
                               str(path), '--node', '8', '--direction', 'x', '--fc', '144.4',
                               '--mu', '0.01', '--json'], capture_output=True, text=True,
                              timeout=120)

@@ -34,8 +34,8 @@ from randvib_ros.core.units import accel_to_g
 from randvib_ros.io import input_files
 from randvib_ros.io.modal_file import write_modal_file
 from randvib_ros.io.models import DEFAULT_MODEL, load_model
+from randvib_ros.messages.settings import PARAMETERS
 from randvib_ros.node.client import client_qos
-from randvib_ros.node.settings import PARAMETERS
 
 SCALE = float(os.environ.get('RANDVIB_FUZZ_SCALE', '1'))
 NS = '/pfuzz'

@@ -6,7 +6,7 @@ import shlex
 
 import pytest
 
-from randvib_ros.cli import build_parser
+from randvib_ros.commands.main import build_parser
 
 
 def _subparsers(parser):

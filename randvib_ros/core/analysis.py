@@ -20,7 +20,7 @@ from randvib_ros.core.coupled import (
     flat_psd_response,
 )
 from randvib_ros.core.damping import DEFAULT_DAMPING_RATIO, Damping, as_damping
-from randvib_ros.core.errors import InputError, require, show
+from randvib_ros.core.errors import InputError, RandvibWarning, require, show
 from randvib_ros.core.estimates import expected_peak_factor, miles_rms
 from randvib_ros.core.excitation import parse_axis, parse_excitation
 from randvib_ros.core.modal import (
@@ -58,10 +58,6 @@ FC_RANGE_FACTOR = 1000.0
 fixed-base frequency / `FC_RANGE_FACTOR` to the highest x `FC_RANGE_FACTOR`. Farther out the
 component is rigid or isolated (sigma has levelled off to its limit), and the coupled
 eigenproblem, whose stiffness mixes (f_c / f_structure)^2, loses double precision."""
-
-
-class RandvibWarning(UserWarning):
-    """Suspicious but valid input: the result is computed and the reason reported."""
 
 
 @dataclass(frozen=True)

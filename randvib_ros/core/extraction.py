@@ -24,7 +24,7 @@ import scipy.sparse as sp
 from scipy.sparse import csgraph
 import scipy.sparse.linalg as spla
 
-from randvib_ros.core.errors import ModelError
+from randvib_ros.core.errors import ModelError, RandvibWarning
 from randvib_ros.core.modal import ModalModel
 from randvib_ros.core.truss import FeModel
 from randvib_ros.core.units import DIRECTIONS
@@ -57,7 +57,7 @@ AXIS_NAMES = ('x', 'y', 'z', 'rx', 'ry', 'rz')
 """Names of `FeModel.dof_axes` values 0..5."""
 
 
-class CompletenessWarning(UserWarning):
+class CompletenessWarning(RandvibWarning):
     """The extracted modes carry too little of the structure's mass in some direction."""
 
 

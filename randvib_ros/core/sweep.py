@@ -26,7 +26,7 @@ from randvib_ros.core.analysis import (
     validate_components,
 )
 from randvib_ros.core.coupled import bare_transfer, component_transfer
-from randvib_ros.core.errors import InputError, require
+from randvib_ros.core.errors import InputError, RandvibError, require
 from randvib_ros.core.estimates import miles_rms
 from randvib_ros.core.modal import ModalModel
 from randvib_ros.core.psd import PsdSpec
@@ -55,7 +55,7 @@ ENVELOPE_CANDIDATES = 3
 Progress = Callable[[int, int], bool]
 
 
-class SweepCancelled(Exception):
+class SweepCancelled(RandvibError):
     """Raised inside a sweep when its progress callback asks to stop."""
 
 

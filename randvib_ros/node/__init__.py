@@ -1,7 +1,7 @@
 """
-The ROS 2 layer: the `randvib` node, its message conversions and the `randvib ros` tools.
+The ROS 2 layer: the code that talks to rclpy.
 
-Only the modules that run ROS (`server`, `tools`) import rclpy; importing this package, the
-conversions (`convert`), the settings (`settings`) or the command registration (`commands`)
-does not.
+The `randvib` node (`server`, `executor`, `recorder`), the clients of a node (`client`), the
+graph queries of the `randvib ros` tools (`graph`) and `randvib bag record|replay`
+(`bag_ros`). The pure-Python adapters it uses are in `randvib_ros.messages`.
 """

@@ -22,21 +22,24 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.serialization import deserialize_message
 
 from randvib_ros import __version__
-from randvib_ros.core.errors import InputError
-from randvib_ros.node.bag import open_log
-from randvib_ros.node.client import ClientError, client_node, get_parameters, resolve_name
-from randvib_ros.node.recorder import make_topic, message_definition
-from randvib_ros.node.tools import interruptible
+from randvib_ros.core.errors import EXIT_FAILED, InputError
+from randvib_ros.node.client import (
+    ClientError,
+    client_node,
+    get_parameters,
+    interruptible,
+    resolve_name,
+)
 from randvib_ros.recording.layout import (
     METADATA_NAME,
     SERVICE_EVENT_SUFFIX,
     is_transient_local,
     metadata_record,
 )
+from randvib_ros.recording.reader import open_log
 from randvib_ros.recording.replay import replay
+from randvib_ros.recording.schema import make_topic, message_definition
 from randvib_ros.recording.writer import LogWriter, RecordingError
-
-EXIT_FAILED = 1
 
 NODE_TOPICS = {
     'model_info': ('randvib_interfaces/msg/ModelInfo', True),
@@ -103,7 +106,7 @@ def _topic_plan(node, target: str, names: list[str]) -> list[tuple[str, str, boo
 
 def _node_parameters(node, executor, target: str) -> dict | None:
     """The randvib parameters of the node `target` (None if it does not answer)."""
-    from randvib_ros.node.settings import PARAMETERS
+    from randvib_ros.messages.settings import PARAMETERS
 
     try:
         values = get_parameters(node, executor, target, [p.name for p in PARAMETERS],

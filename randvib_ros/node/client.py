@@ -16,6 +16,7 @@ from collections.abc import Callable, Iterable, Mapping
 import contextlib
 import itertools
 import os
+import signal
 import threading
 import time
 
@@ -33,9 +34,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 
 from randvib_ros.core.errors import RandvibError
-
-DEFAULT_TARGET = '/randvib'
-"""Fully qualified name of the node a client talks to unless told otherwise."""
+from randvib_ros.messages.names import DEFAULT_TARGET
 
 DEFAULT_TIMEOUT_S = 10.0
 """How long a client waits for the node to appear, and for each answer [s]."""
@@ -168,6 +167,36 @@ def spin_once(executor, timeout_s: float) -> None:
     held, _Interrupts.held = _Interrupts.held, None
     if held is not None:
         raise held
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where Ctrl-C raises KeyboardInterrupt, so that both clean up alike."""
+
+
+def _on_sigint(signum, frame):
+    raise_or_hold(KeyboardInterrupt())
+
+
+def _on_sigterm(signum, frame):
+    raise_or_hold(Terminated())
+
+
+@contextlib.contextmanager
+def interruptible():
+    """
+    Make Ctrl-C raise KeyboardInterrupt and SIGTERM `Terminated` inside the block.
+
+    Raised between two spins of a client's executor, not inside one (`raise_or_hold`). Also
+    when SIGINT was ignored as Python started (a background job of a shell without job
+    control), which Python then leaves ignored.
+    """
+    previous_int = signal.signal(signal.SIGINT, _on_sigint)
+    previous_term = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous_int)
+        signal.signal(signal.SIGTERM, previous_term)
 
 
 def wait_for(executor, future, timeout_s: float | None) -> bool:

@@ -66,10 +66,10 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.service_introspection import ServiceIntrospectionState
 
 from randvib_ros import __version__
-from randvib_ros.core.analysis import RandvibWarning, evaluate_component, warm_up
-from randvib_ros.core.errors import InputError, RandvibError, show
+from randvib_ros.core.analysis import evaluate_component, warm_up
+from randvib_ros.core.errors import InputError, RandvibError, RandvibWarning, show
 from randvib_ros.core.sweep import SweepCancelled, sweep_component
-from randvib_ros.node.convert import (
+from randvib_ros.messages.convert import (
     goal_to_kwargs,
     model_info_from_model,
     request_to_kwargs,
@@ -77,22 +77,17 @@ from randvib_ros.node.convert import (
     response_from_load,
     sweep_result_from_grid,
 )
-from randvib_ros.node.executor import ServingExecutor
-from randvib_ros.node.recorder import (
-    NodeRecorder,
-    RecordingConfig,
-    make_topic,
-    ros_type_name,
-    service_event_topic,
-)
-from randvib_ros.node.settings import (
+from randvib_ros.messages.settings import (
     PARAMETERS,
     NodeSettings,
     ParameterSpec,
     converted_value,
     settings_from_parameters,
 )
+from randvib_ros.node.executor import ServingExecutor
+from randvib_ros.node.recorder import NodeRecorder, RecordingConfig
 from randvib_ros.recording.layout import metadata_record
+from randvib_ros.recording.schema import make_topic, ros_type_name, service_event_topic
 
 NODE_NAME = 'randvib'
 """Default node name: the node's names resolve under /randvib/ (or /<namespace>/randvib/)."""

@@ -35,6 +35,7 @@ from mcap.records import Channel, Chunk, Message, Metadata, Schema
 from mcap.stream_reader import breakup_chunk
 from mcap_ros2.decoder import DecoderFactory
 
+from randvib_ros.core.errors import InputError, RandvibError
 from randvib_ros.recording.layout import LOG_SUFFIX, METADATA_NAME, parse_metadata_record
 
 MAGIC = bytes((137, 77, 67, 65, 80, 48, 13, 10))
@@ -43,7 +44,7 @@ MAGIC = bytes((137, 77, 67, 65, 80, 48, 13, 10))
 _NUMBERED = re.compile(r'_(\d+)\.mcap$')
 
 
-class LogError(Exception):
+class LogError(RandvibError):
     """A log that cannot be read: no such file, not MCAP, or a corrupt complete record."""
 
 
@@ -353,3 +354,11 @@ class LogReader:
         out.chunk_count = scan.chunk_count
         out.recovered_bytes = scan.recovered_bytes
         return out
+
+
+def open_log(path: str) -> LogReader:
+    """The log at `path`; `InputError` (exit 2) when there is none or it is not MCAP."""
+    try:
+        return LogReader(path)
+    except LogError as exc:
+        raise InputError(str(exc)) from None

@@ -38,6 +38,7 @@ import time
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, IndexType, Writer
 
 from randvib_ros import __version__
+from randvib_ros.core.errors import RandvibError
 from randvib_ros.recording.layout import (
     FLUSH_MODES,
     LOG_SUFFIX,
@@ -67,7 +68,7 @@ _RECORD_OVERHEAD = 31
 """Bytes a message record adds to its data (opcode, length, channel, sequence, times) [B]."""
 
 
-class RecordingError(Exception):
+class RecordingError(RandvibError):
     """The log can no longer be written (the cause is `__cause__`, an `OSError`)."""
 
 

@@ -42,7 +42,7 @@ import threading
 import yaml
 
 from randvib_ros.core.errors import InputError
-from randvib_ros.node.interfaces import ensure_ament_prefix
+from randvib_ros.recording.interfaces import ensure_ament_prefix
 
 PACKAGE = 'randvib_ros'
 EXECUTABLES = {'randvib_node': 'randvib_ros.node.server'}

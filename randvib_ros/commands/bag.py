@@ -1,16 +1,19 @@
 """
 `randvib bag info|record|replay|verify|export`: what `ros2 bag` would do, plus verify.
 
-Registered in `randvib_ros.cli.COMMAND_MODULES`. Importing this module loads neither rclpy
-nor mcap: each command imports what it needs when it runs (`info`, `verify` and `export`
-never load rclpy).
+The parsers of the `bag` group, registered in `randvib_ros.commands.main.COMMAND_MODULES`.
+Importing this module loads neither rclpy nor mcap: each command imports its runner when it
+runs (`info`, `verify` and `export`: `randvib_ros.commands.bag_log`, which never loads
+rclpy; `record` and `replay`: `randvib_ros.node.bag_ros`).
 """
 
 from __future__ import annotations
 
+from randvib_ros.commands.common import run_later, tool_parser
+from randvib_ros.commands.progress import QUIET_HELP
+from randvib_ros.core.errors import EXIT_FAILED
 from randvib_ros.io.output_files import CSV_SUFFIXES, OutputPath
-from randvib_ros.io.progress import QUIET_HELP
-from randvib_ros.node.commands import DEFAULT_TARGET, EXIT_FAILED, tool_parser
+from randvib_ros.messages.names import DEFAULT_TARGET
 from randvib_ros.recording.layout import FLUSH_MODES, LOG_SUFFIX
 
 NO_ROS = {EXIT_FAILED: None, 2: 'bad input: not a log (missing, or not MCAP), or a bad option'}
@@ -43,7 +46,7 @@ def register(subparsers) -> None:
         ['randvib bag info run.mcap --json'], NO_ROS)
     info.add_argument('log', help='a .mcap file, a folder of them, or a split log name')
     info.add_argument('--json', action='store_true', help='print one JSON object')
-    info.set_defaults(func=_run('bag', 'run_info'))
+    info.set_defaults(func=run_later('commands.bag_log', 'run_info'))
 
     record = tool_parser(
         sub, 'record', "record a node's topics to an MCAP log until Ctrl-C "
@@ -76,7 +79,7 @@ def register(subparsers) -> None:
                         help="when messages reach the OS: 'chunk' (1 MiB or 1 s at a time, "
                              "the default), 'message' (each as it arrives) or 'fsync' "
                              "(each, forced to the disk)")
-    record.set_defaults(func=_run('bag_ros', 'run_record'))
+    record.set_defaults(func=run_later('node.bag_ros', 'run_record'))
 
     replay = tool_parser(
         sub, 'replay', "re-publish a log's topics with their original timing (ros2 bag play)",
@@ -95,7 +98,7 @@ def register(subparsers) -> None:
                         help='seconds to wait after creating the publishers (default 0)')
     replay.add_argument('--wait-for-subscribers', type=float, default=0.0, metavar='SECONDS',
                         help='wait up to this long until every topic has a subscriber')
-    replay.set_defaults(func=_run('bag_ros', 'run_replay'))
+    replay.set_defaults(func=run_later('node.bag_ros', 'run_replay'))
 
     verify = tool_parser(
         sub, 'verify', 'recompute every logged request and sweep with the current code and '
@@ -116,7 +119,7 @@ def register(subparsers) -> None:
                         help='recompute the evaluate requests only')
     verify.add_argument('--json', action='store_true', help='print one JSON object')
     verify.add_argument('-q', '--quiet', action='store_true', help=QUIET_HELP)
-    verify.set_defaults(func=_run('bag', 'run_verify'))
+    verify.set_defaults(func=run_later('commands.bag_log', 'run_verify'))
 
     export = tool_parser(
         sub, 'export', "a log's sweep results as CSV or JSON",
@@ -130,15 +133,5 @@ def register(subparsers) -> None:
     export.add_argument('-o', '--output', default='', action=OutputPath,
                         suffixes=(*CSV_SUFFIXES, '.json'),
                         help='.csv or .json file to write (default stdout)')
-    export.set_defaults(func=_run('bag', 'run_export'))
+    export.set_defaults(func=run_later('commands.bag_log', 'run_export'))
 
-
-def _run(module: str, function: str):
-    """A command function that imports `randvib_ros.node.<module>` only when it runs."""
-    def run(args) -> int:
-        import importlib
-
-        return getattr(importlib.import_module(f'randvib_ros.node.{module}'), function)(args)
-
-    run.__name__ = function
-    return run

@@ -15,9 +15,10 @@ import warnings
 import numpy as np
 
 from randvib_ros import __version__
+from randvib_ros.commands.common import Parser, parse_float_list
+from randvib_ros.commands.progress import QUIET_HELP, ProgressBar
 from randvib_ros.core.analysis import (
     DEFAULT_DURATION_S,
-    RandvibWarning,
     evaluate_component,
     resolve_placement,
 )
@@ -32,14 +33,20 @@ from randvib_ros.core.design import (
     rank_mountings,
     tune_connection,
 )
-from randvib_ros.core.errors import InputError, RandvibError, require
+from randvib_ros.core.errors import (
+    EXIT_BAD_INPUT,
+    EXIT_INTERRUPTED,
+    InputError,
+    RandvibError,
+    RandvibWarning,
+    require,
+)
 from randvib_ros.core.modal import parse_mode_spec
 from randvib_ros.core.psd import psd_from_g2
 from randvib_ros.core.sweep import sweep_component
 from randvib_ros.core.units import DIRECTIONS, STANDARD_GRAVITY
 from randvib_ros.io.models import DEFAULT_MODEL, cutoff_for_psd, load_model
 from randvib_ros.io.output_files import CSV_SUFFIXES, PLOT_SUFFIXES, OutputPath
-from randvib_ros.io.progress import QUIET_HELP, ProgressBar
 from randvib_ros.io.psd_files import DEFAULT_PSD, resolve_psd
 from randvib_ros.io.report import (
     curve_to_dict,
@@ -56,38 +63,16 @@ from randvib_ros.io.report import (
     tuning_text,
     tuning_to_dict,
 )
-from randvib_ros.node.commands import EXIT_INTERRUPTED
 
 DEFAULT_ENVELOPE_MU = '1e-6,1e-5,1e-4,1e-3,3e-3,1e-2,3e-2,0.1'
 
-EXIT_BAD_INPUT = 2
 EXIT_CHECK_FAILED = 1
+"""`validate`: some check failed."""
 
-COMMAND_MODULES: tuple[str, ...] = ('randvib_ros.node.commands', 'randvib_ros.model_cli',
-                                    'randvib_ros.node.bag_commands')
+COMMAND_MODULES: tuple[str, ...] = ('randvib_ros.commands.ros', 'randvib_ros.commands.model',
+                                    'randvib_ros.commands.bag')
 """Modules adding subcommand groups: each has `register(subparsers)` and imports ROS or
 MCAP only inside the functions it runs, so analysis commands never load them."""
-
-
-class _Parser(argparse.ArgumentParser):
-    """Argument errors as one line on stderr, exit status 2."""
-
-    def error(self, message):
-        self.exit(EXIT_BAD_INPUT, f'{self.prog}: error: {message}\n')
-
-
-def parse_float_list(text: str, field: str, log_range: bool = True) -> np.ndarray:
-    """A comma list 'a,b,c' or, with `log_range`, 'START:STOP:N' log-spaced."""
-    try:
-        if log_range and text.count(':') == 2:
-            start, stop, count = text.split(':')
-            if int(count) < 1:
-                raise ValueError
-            return np.geomspace(float(start), float(stop), int(count))
-        return np.array([float(v) for v in text.split(',')])
-    except ValueError:
-        shape = "'a,b,c' or 'START:STOP:N'" if log_range else "'a,b,c'"
-        raise InputError(f'{field} must be numbers {shape}, got {text!r}') from None
 
 
 def parse_damping(text: str) -> Damping:
@@ -193,10 +178,10 @@ def _add_fc_bounds(parser):
 
 def build_parser() -> argparse.ArgumentParser:
     """The command's argument parser."""
-    parser = _Parser(prog='randvib', description='Random-vibration loads on flight equipment '
+    parser = Parser(prog='randvib', description='Random-vibration loads on flight equipment '
                      'by the coupled modal method.')
     parser.add_argument('--version', action='version', version=f'randvib {__version__}')
-    sub = parser.add_subparsers(dest='command', required=True, parser_class=_Parser)
+    sub = parser.add_subparsers(dest='command', required=True, parser_class=Parser)
 
     modes = _command(sub, 'modes', 'fixed-base modes and effective masses (Table 1)', (
         "The model's fixed-base natural frequencies [Hz] and the effective mass of each mode\n"
@@ -717,6 +702,3 @@ def main(argv=None) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
 
-
-if __name__ == '__main__':
-    sys.exit(main())

@@ -1,64 +1,24 @@
 """
 `randvib ros call|sweep|echo|param|node|topic|interface|launch`: what `ros2` would do.
 
-Registered in `randvib_ros.cli.COMMAND_MODULES`. Importing this module loads neither rclpy
-nor the interface types: each command imports what it needs when it runs. `tool_parser`
-gives every ROS and log tool a help page with a description, its exit statuses and an
-example (`randvib_ros.node.bag_commands` uses it too).
+The parsers of the `ros` group, registered in `randvib_ros.commands.main.COMMAND_MODULES`.
+Importing this module loads neither rclpy nor the interface types: each command imports
+its runner (`ros_tools`, `ros_graph`, `launch`) when it runs.
 """
 
 from __future__ import annotations
 
-import argparse
-import textwrap
-
+from randvib_ros.commands.common import run_later, tool_parser
+from randvib_ros.commands.progress import QUIET_HELP
 from randvib_ros.core.coupled import method_list
+from randvib_ros.core.errors import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_TERMINATED
 from randvib_ros.core.units import DIRECTIONS
 from randvib_ros.io.output_files import PLOT_SUFFIXES, OutputPath
-from randvib_ros.io.progress import QUIET_HELP
-
-DEFAULT_TARGET = '/randvib'
-"""Fully qualified name of the node the client tools talk to."""
-
-EXIT_FAILED = 1
-"""A ROS failure: service or action server not available, timeout, aborted goal."""
-
-EXIT_INTERRUPTED = 130
-"""Stopped by Ctrl-C (a sweep is cancelled on the node first)."""
-
-EXIT_TERMINATED = 143
-"""Stopped by SIGTERM (128 + 15; a sweep is cancelled on the node first)."""
-
-EXIT_STATUSES = {
-    0: 'done',
-    EXIT_FAILED: 'ROS failed: the node is not on the graph (not started, another '
-                 'ROS_DOMAIN_ID) or did not answer in time',
-    2: 'bad input, or a request the node refused: one line on stderr, nothing on stdout',
-    EXIT_INTERRUPTED: 'stopped by Ctrl-C',
-    EXIT_TERMINATED: 'stopped by SIGTERM',
-}
-"""What the tools' exit statuses mean, unless a tool says otherwise (`tool_parser`)."""
+from randvib_ros.messages.names import DEFAULT_TARGET
+from randvib_ros.recording import interfaces
 
 SPIN_TIME_S = 2.0
 """Default `--spin-time` [s]: how long the graph must stay unchanged before it is read."""
-
-
-def tool_parser(subparsers, name: str, summary: str, description: str, examples: list[str],
-                statuses: dict | None = None) -> argparse.ArgumentParser:
-    """
-    A tool's parser: its --help has the description, the exit statuses and the examples.
-
-    `statuses` changes or adds entries of `EXIT_STATUSES` for this tool; None drops one.
-    """
-    statuses = {**EXIT_STATUSES, **(statuses or {})}
-    lines = ['exit status:'] + [
-        textwrap.fill(text, 79, initial_indent=f'  {code:<4} ', subsequent_indent=' ' * 7)
-        for code, text in statuses.items() if text is not None]
-    lines += ['', 'example:' if len(examples) == 1 else 'examples:']
-    lines += [f'  {example}' for example in examples]
-    text = '\n\n'.join(textwrap.fill(paragraph, 79) for paragraph in description.split('\n\n'))
-    return subparsers.add_parser(name, help=summary, description=text, epilog='\n'.join(lines),
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
 
 
 def _add_target(parser) -> None:
@@ -124,7 +84,7 @@ def register(subparsers) -> None:
             'stdout'})
     _add_target(call)
     _add_request(call, many=False)
-    call.set_defaults(func=_run('tools', 'run_call'))
+    call.set_defaults(func=run_later('commands.ros_tools', 'run_call'))
 
     sweep = tool_parser(
         sub, 'sweep', 'run a sweep through the ~/sweep action with a progress bar '
@@ -144,7 +104,7 @@ def register(subparsers) -> None:
                        help='draw sigma against f_c per mu, Miles and the envelope to a .png, '
                             '.pdf or .svg file')
     sweep.add_argument('-q', '--quiet', action='store_true', help=QUIET_HELP)
-    sweep.set_defaults(func=_run('tools', 'run_sweep'))
+    sweep.set_defaults(func=run_later('commands.ros_tools', 'run_sweep'))
 
     echo = tool_parser(
         sub, 'echo', 'print messages of ~/sweep_results or ~/model_info (ros2 topic echo)',
@@ -167,7 +127,7 @@ def register(subparsers) -> None:
     echo.add_argument('--timeout', type=float, default=None,
                       help='with --once: seconds to wait before giving up (default: forever)')
     echo.add_argument('--json', action='store_true', help='one JSON object per message')
-    echo.set_defaults(func=_run('tools', 'run_echo'))
+    echo.set_defaults(func=run_later('commands.ros_tools', 'run_echo'))
 
     _register_param(sub)
     _register_graph(sub)
@@ -189,7 +149,7 @@ def register(subparsers) -> None:
     show.add_argument('type', help='e.g. randvib_interfaces/srv/EvaluateComponent')
     show.add_argument('--no-expand', action='store_true',
                       help='print the file as it is, without nested definitions')
-    show.set_defaults(func=_run('interfaces', 'run_show'))
+    show.set_defaults(func=run_interface_show)
     listing = tool_parser(
         isub, 'list', 'list the installed interface types',
         'List the installed interface types, or those of one package (ros2 interface list, '
@@ -198,7 +158,7 @@ def register(subparsers) -> None:
         {EXIT_FAILED: None, 2: 'bad input: a package that is not installed'})
     listing.add_argument('package', nargs='?', default='',
                          help='only this package (e.g. randvib_interfaces)')
-    listing.set_defaults(func=_run('interfaces', 'run_list'))
+    listing.set_defaults(func=run_interface_list)
 
     launch = tool_parser(
         sub, 'launch', 'start the nodes of a launch YAML file and stop them on Ctrl-C '
@@ -215,7 +175,7 @@ def register(subparsers) -> None:
          EXIT_INTERRUPTED: 'stopped by Ctrl-C, once every node has stopped',
          EXIT_TERMINATED: 'stopped by SIGTERM, once every node has stopped'})
     launch.add_argument('file', help='launch file (the ros2 launch YAML format)')
-    launch.set_defaults(func=_run('launch', 'run_launch'))
+    launch.set_defaults(func=run_later('commands.launch', 'run_launch'))
 
 
 def _add_spin_time(parser) -> None:
@@ -271,7 +231,7 @@ def _register_param(sub) -> None:
         _add_target(parser)
         if parser in (listing, get):
             parser.add_argument('--json', action='store_true', help='print one JSON object')
-        parser.set_defaults(func=_run('graph', function))
+        parser.set_defaults(func=run_later('commands.ros_graph', function))
 
 
 def _register_graph(sub) -> None:
@@ -322,15 +282,18 @@ def _register_graph(sub) -> None:
                              (topics, 'run_topic_list')):
         _add_spin_time(parser)
         parser.add_argument('--json', action='store_true', help='print one JSON object')
-        parser.set_defaults(func=_run('graph', function))
+        parser.set_defaults(func=run_later('commands.ros_graph', function))
 
 
-def _run(module: str, function: str):
-    """A command function that imports `randvib_ros.node.<module>` only when it runs."""
-    def run(args) -> int:
-        import importlib
 
-        return getattr(importlib.import_module(f'randvib_ros.node.{module}'), function)(args)
+def run_interface_show(args) -> int:
+    """`randvib ros interface show TYPE`."""
+    print(interfaces.show(args.type, expand=not args.no_expand))
+    return 0
 
-    run.__name__ = function
-    return run
+
+def run_interface_list(args) -> int:
+    """`randvib ros interface list [PACKAGE]`."""
+    for name in interfaces.interface_types(args.package):
+        print(name)
+    return 0

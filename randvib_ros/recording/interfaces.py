@@ -1,5 +1,8 @@
 """
-`randvib ros interface show|list`: interface definitions from the ament index.
+Interface definitions from the ament index.
+
+What `randvib ros interface show|list` prints and what the log schemas
+(`randvib_ros.recording.schema`) are built from.
 
 Reads the .msg/.srv/.action files that rosidl packages install under share/<package>/ and
 list in the ament index (resource type `rosidl_interfaces`), as `ros2 interface` does. No
@@ -136,15 +139,3 @@ def _field_type(line: str) -> str | None:
     written = written_field_type(line)
     return None if written is None else written.replace('/msg/', '/')
 
-
-def run_show(args) -> int:
-    """`randvib ros interface show TYPE`."""
-    print(show(args.type, expand=not args.no_expand))
-    return 0
-
-
-def run_list(args) -> int:
-    """`randvib ros interface list [PACKAGE]`."""
-    for name in interface_types(args.package):
-        print(name)
-    return 0

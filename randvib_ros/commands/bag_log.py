@@ -28,7 +28,7 @@ from randvib_ros.recording.layout import (
     RESPONSE_SENT,
     SERVICE_EVENT_SUFFIX,
 )
-from randvib_ros.recording.reader import LogError, LogReader
+from randvib_ros.recording.reader import LogReader, open_log
 
 EXIT_DIFFERS = 1
 """`verify`: some field differs by more than the tolerance."""
@@ -39,14 +39,6 @@ DEFAULT_TOLERANCE = 1e-9
 SWEEP_FIELDS = ('component_mass', 'sigma_g', 'miles_sigma_g', 'envelope_sigma_g',
                 'envelope_fc_hz', 'modes_used')
 """SweepResult fields that `verify` recomputes."""
-
-
-def open_log(path: str) -> LogReader:
-    """The log at `path`; `InputError` (exit 2) when there is none or it is not MCAP."""
-    try:
-        return LogReader(path)
-    except LogError as exc:
-        raise InputError(str(exc)) from None
 
 
 def _time_text(stamp_ns: int | None) -> str:
@@ -203,7 +195,7 @@ def relative_difference(logged, recomputed) -> float:
     return float(ratio.max())
 
 
-def _plain(value):
+def _comparable(value):
     if isinstance(value, (list, tuple)) and value and isinstance(value[0], str):
         return list(value)
     if isinstance(value, (str, bool, int, float)):
@@ -224,7 +216,7 @@ def _note(drifts: dict[str, FieldDrift], name: str, logged, recomputed, where: s
                 else logged == recomputed)
         value = 0.0 if same else math.inf
     else:
-        value = relative_difference(_plain(logged), _plain(recomputed))
+        value = relative_difference(_comparable(logged), _comparable(recomputed))
     drift.compared += 1
     if not drift.where or value > drift.largest:
         drift.largest, drift.where = value, where
@@ -234,8 +226,8 @@ class _Settings:
     """The node's parameters in force at each time of the log, as `NodeSettings`."""
 
     def __init__(self, reader: LogReader, report: VerifyReport):
-        from randvib_ros.node.convert import model_hash
-        from randvib_ros.node.settings import PARAMETER_DEFAULTS, settings_from_parameters
+        from randvib_ros.messages.convert import model_hash
+        from randvib_ros.messages.settings import PARAMETER_DEFAULTS, settings_from_parameters
 
         self._build = settings_from_parameters
         self._hash = model_hash
@@ -275,8 +267,9 @@ def verify_log(reader: LogReader, sweeps: bool = True, progress=None) -> VerifyR
     `progress(done, total)`, if given, is called as each message (service event or sweep
     result) has been dealt with.
     """
-    from randvib_ros.core.analysis import RandvibWarning, evaluate_component
-    from randvib_ros.node.convert import (
+    from randvib_ros.core.analysis import evaluate_component
+    from randvib_ros.core.errors import RandvibWarning
+    from randvib_ros.messages.convert import (
         request_to_kwargs,
         response_from_error,
         response_from_load,
@@ -356,7 +349,7 @@ def _verify_sweep(report: VerifyReport, settings, logged, stamp_ns: int) -> None
     from randvib_interfaces.action import Sweep
 
     from randvib_ros.core.sweep import sweep_component
-    from randvib_ros.node.convert import goal_to_kwargs, sweep_result_from_grid
+    from randvib_ros.messages.convert import goal_to_kwargs, sweep_result_from_grid
 
     goal = Sweep.Goal(
         node_id=logged.node_id, direction=logged.direction,
@@ -384,7 +377,7 @@ def run_verify(args) -> int:
     """`randvib bag verify LOG`: exit 1 when a field differs by more than --tolerance."""
     if not args.tolerance >= 0:
         raise InputError(f'tolerance must be >= 0, got {args.tolerance}')
-    from randvib_ros.io.progress import ProgressBar
+    from randvib_ros.commands.progress import ProgressBar
 
     with ProgressBar('verify', quiet=args.quiet) as bar:
         report = verify_log(open_log(args.log), sweeps=not args.no_sweeps, progress=bar)
@@ -428,7 +421,7 @@ CSV_COLUMNS = ('sweep', 'log_time_ns', 'stamp_s', 'model_source', 'node_id', 'di
 def sweep_records(reader: LogReader) -> list[dict]:
     """Each logged sweep result as the `randvib sweep --json` object plus its context."""
     from randvib_ros.io.report import sweep_to_dict
-    from randvib_ros.node.convert import grid_from_sweep_result
+    from randvib_ros.messages.convert import grid_from_sweep_result
 
     topics = sorted({t.name for f in reader.summary() for t in f.topics.values()
                      if t.type_name == 'randvib_interfaces/msg/SweepResult'})

@@ -22,7 +22,7 @@ from randvib_ros.core.modal import MAX_MODE_SPEC_CHARS, ModalModel
 from randvib_ros.core.sweep import SweepGrid, check_sweep_size
 from randvib_ros.core.units import STANDARD_GRAVITY, accel_psd_to_g2, accel_to_g
 from randvib_ros.io.modal_file import model_hash
-from randvib_ros.node.settings import NodeSettings
+from randvib_ros.messages.settings import NodeSettings
 
 MAX_REQUEST_WORD_CHARS = 256
 """Longest `direction`, `excitation_direction` or `method` of a request or goal [characters]

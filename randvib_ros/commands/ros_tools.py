@@ -2,46 +2,40 @@
 Client tools behind `randvib ros call|sweep|echo`: a short-lived node per command.
 
 Each tool runs in its own rclpy context without rclpy's signal handlers: Ctrl-C arrives as
-KeyboardInterrupt and SIGTERM as `Terminated` (a KeyboardInterrupt), on which `sweep`
-cancels its goal on the node before it exits. Every client is a `randvib_ros.client` one.
+KeyboardInterrupt and SIGTERM as `Terminated` (a KeyboardInterrupt,
+`randvib_ros.node.client.interruptible`), on which `sweep` cancels its goal on the node
+before it exits. Every client is a `randvib_ros.client` one.
 """
 
 from __future__ import annotations
 
-import contextlib
 import json
-import signal
 import sys
-import time
 
 from randvib_interfaces.action import Sweep
-from randvib_interfaces.msg import ModelInfo, SweepResult
 from randvib_interfaces.srv import EvaluateComponent
 import yaml
 
-from randvib_ros.cli import EXIT_BAD_INPUT, parse_float_list
-from randvib_ros.core.errors import InputError
-from randvib_ros.io.progress import ProgressBar
+from randvib_ros.commands.common import parse_float_list
+from randvib_ros.commands.progress import ProgressBar
+from randvib_ros.core.errors import (
+    EXIT_BAD_INPUT,
+    EXIT_FAILED,
+    EXIT_INTERRUPTED,
+    EXIT_TERMINATED,
+)
+from randvib_ros.messages.convert import float_array, grid_from_sweep_result, message_to_dict
 from randvib_ros.node.client import (
     ClientError,
     RandvibClient,
-    client_node,
-    raise_or_hold,
+    Terminated,
+    interruptible,
     resolve_name,
 )
-from randvib_ros.node.commands import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_TERMINATED
-from randvib_ros.node.convert import float_array, grid_from_sweep_result, message_to_dict
-from randvib_ros.node.server import latched_qos
-
-TOPIC_TYPES = {'sweep_results': SweepResult, 'model_info': ModelInfo}
-"""Topics `echo` knows, by the last part of their name."""
+from randvib_ros.node.graph import echo
 
 ARRAY_FIELDS = ('frequency_hz', 'interface_psd', 'component_psd')
 """Response fields `call --no-arrays` leaves out."""
-
-
-class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised where Ctrl-C raises KeyboardInterrupt, so that both clean up alike."""
 
 
 def dump(data: dict, as_json: bool) -> str:
@@ -60,32 +54,6 @@ def ros_failure(exc: Exception) -> int:
 def interrupted_status(exc: KeyboardInterrupt) -> int:
     """The exit status for Ctrl-C (130) or SIGTERM (143)."""
     return EXIT_TERMINATED if isinstance(exc, Terminated) else EXIT_INTERRUPTED
-
-
-def _on_sigint(signum, frame):
-    raise_or_hold(KeyboardInterrupt())
-
-
-def _on_sigterm(signum, frame):
-    raise_or_hold(Terminated())
-
-
-@contextlib.contextmanager
-def interruptible():
-    """
-    Make Ctrl-C raise KeyboardInterrupt and SIGTERM `Terminated` inside the block.
-
-    Raised between two spins of a client's executor, not inside one (`raise_or_hold`). Also
-    when SIGINT was ignored as Python started (a background job of a shell without job
-    control), which Python then leaves ignored.
-    """
-    previous_int = signal.signal(signal.SIGINT, _on_sigint)
-    previous_term = signal.signal(signal.SIGTERM, _on_sigterm)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous_int)
-        signal.signal(signal.SIGTERM, previous_term)
 
 
 # --- call --------------------------------------------------------------------------------------
@@ -148,39 +116,6 @@ def run_sweep(args) -> int:
 
 
 # --- echo --------------------------------------------------------------------------------------
-
-def topic_type(topic: str):
-    """The message type of a topic named ..../sweep_results or ..../model_info."""
-    last = topic.rstrip('/').rsplit('/', 1)[-1]
-    if last not in TOPIC_TYPES:
-        raise InputError(f'topic must end in {" or ".join(TOPIC_TYPES)}, got {topic!r}')
-    return TOPIC_TYPES[last]
-
-
-def echo(topic: str, on_message, once: bool = False, timeout_s: float | None = None) -> int:
-    """
-    Subscribe (transient-local) to `topic` and hand each message to `on_message`.
-
-    Returns the number of messages received: with `once`, after the first one or after
-    `timeout_s` [s]; otherwise when interrupted.
-    """
-    count = 0
-
-    def receive(message):
-        nonlocal count
-        count += 1
-        on_message(message)
-
-    with client_node('echo') as (node, executor):
-        node.create_subscription(topic_type(topic), topic, receive, latched_qos())
-        deadline = None if timeout_s is None else time.monotonic() + timeout_s
-        while not (once and count):
-            remaining = None if deadline is None else deadline - time.monotonic()
-            if remaining is not None and remaining <= 0:
-                break
-            executor.spin_once(timeout_sec=0.1 if remaining is None else min(0.1, remaining))
-    return count
-
 
 def run_echo(args) -> int:
     """`randvib ros echo`: print each message as a YAML document (or a JSON line)."""
