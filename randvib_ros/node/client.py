@@ -6,8 +6,8 @@ the tests and the benchmarks use it too. Why the QoS matters: a service's respon
 on one topic that the response reader of every client of that service receives, each
 keeping only its own. rclpy's default client QoS keeps the last 10 samples, so a client
 whose reader falls 10 responses (mostly other clients') behind loses the oldest, which can
-be its own reply: with 64 clients of one service, 227 of 7680 calls went unanswered against
-a plain rclpy server, and none with `client_qos()` (`bench/bench_clients.py` measures it).
+be its own reply. `bench/bench_soak.py --qos default` and `bench/bench_goals.py` measure the
+calls and goals left unanswered either way (the README's "Integrating: the client QoS").
 """
 
 from __future__ import annotations
