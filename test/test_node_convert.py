@@ -65,8 +65,10 @@ def test_defaults_are_the_design_defaults(defaults):
     ('model', 'builtin:nope', r'^model must be one of builtin:paper_truss'),
     ('psd', 'bogus', r'^psd must be a preset'),
     ('psd', '20:abc', r'^psd breakpoints must read'),
-    ('damping_ratio', 0.0, r'^damping_ratio must be in \(0, 1\), got 0\.0'),
-    ('damping_ratio', 1.0, r'^damping_ratio must be in \(0, 1\), got 1\.0'),
+    ('damping_ratio', 0.0, r'^damping_ratio must be a number in \(0, 1\), ends excluded, '
+                           r'got 0\.0$'),
+    ('damping_ratio', 1.0, r'^damping_ratio must be a number in \(0, 1\), ends excluded, '
+                           r'got 1\.0$'),
     ('modes', '1-x', r"^modes must be 'all', 'auto' or 1-based mode numbers"),
     ('modes', '1-25', r'^modes must be 1-based mode numbers from 1 to 24 '
                       r"\(builtin:paper_truss\), got '1-25'"),
@@ -96,11 +98,34 @@ def test_start_up_values_convert_only_without_loss(name, value, converted):
 
 
 def test_each_parameter_states_its_rule_with_its_type():
-    rules = {p.name: p.rule for p in PARAMETERS}
+    rules = {p.name: p.constraints for p in PARAMETERS}
     assert rules['damping_ratio'] == 'a number in (0, 1), ends excluded'
     assert rules['max_sweep_points'] == 'an integer from 1 to 10000000'
-    assert rules['method'] == 'text: one of modal, paper, receptance'
-    assert all(p.constraints in p.rule for p in PARAMETERS)
+    assert rules['method'] == 'one of modal, paper, receptance'
+    assert rules['log_max_duration'] == '0 or a number from 1 to 1e9 [s]'
+
+
+@pytest.mark.parametrize('name, refused, accepted', [
+    ('damping_ratio', [0.0, 1.0, -0.5], [1e-3, 0.999]),
+    ('max_sweep_points', [0, 10_000_001, 2.0, True], [1, 10_000_000]),
+    ('max_sweep_memory', [(64 << 20) - 1, (1 << 40) + 1], [64 << 20, 1 << 40]),
+    ('log_max_size', [-1, 1, (1 << 20) - 1, 2**62 + 1], [0, 1 << 20, 2**62]),
+    ('log_max_duration', [-0.5, 0.5, 1.1e9], [0.0, 0, 1.0, 1e9]),
+    ('method', ['exact', ''], ['modal', ' paper ']),
+    ('log_flush', ['always'], ['chunk', 'fsync']),
+    ('service_introspection', ['all'], ['off', 'contents']),
+])
+def test_a_refusal_states_the_descriptor_rule(name, refused, accepted):
+    """The check, the message and the descriptor come from one rule: they cannot disagree."""
+    spec = next(p for p in PARAMETERS if p.name == name)
+    for value in refused:
+        with pytest.raises(InputError) as raised:
+            settings_from_parameters({name: value})
+        assert str(raised.value).startswith(f'{name} must be {spec.constraints}, got ')
+    for value in accepted:
+        settings_from_parameters({name: value})
+    if spec.range is not None:                  # the descriptor's range holds every accepted
+        assert all(spec.range[0] <= value <= spec.range[1] for value in accepted)
 
 
 def test_good_parameters_resolve(defaults):

@@ -365,7 +365,7 @@ def test_param_list_describes_every_parameter(launched, capsys):
             '  Constraints:\n'
             '    Min value: 0.0\n'
             '    Max value: 1.0\n'
-            '    Additional constraints: in (0, 1), ends excluded\n'
+            '    Additional constraints: a number in (0, 1), ends excluded\n'
             '  Value: 0.05\n') in out
     assert 'Parameter name: psd\n  Type: string\n' in out and '  Value: gevs-qual\n' in out
     status, out, _ = run(capsys, 'ros', 'param', 'list', '--target', '/bracket/randvib',

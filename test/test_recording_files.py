@@ -584,8 +584,9 @@ def test_replay_keeps_the_original_spacing_divided_by_the_rate(tmp_path, topics,
     ('log_max_size', 1, r'^log_max_size must be 0 or an integer from 1048576 to \d+ \[B\], '
                         r'got 1$'),
     ('log_max_size', (1 << 20) - 1, r'^log_max_size must be 0 or an integer from 1048576 '),
-    ('log_max_duration', -0.5, r'^log_max_duration must be 0 or from 1 to 1e9 \[s\], got -0.5$'),
-    ('log_max_duration', 0.001, r'^log_max_duration must be 0 or from 1 to 1e9 \[s\], '
+    ('log_max_duration', -0.5, r'^log_max_duration must be 0 or a number from 1 to 1e9 \[s\], '
+                               r'got -0.5$'),
+    ('log_max_duration', 0.001, r'^log_max_duration must be 0 or a number from 1 to 1e9 \[s\], '
                                 r'got 0.001$'),
     ('service_introspection', 'all', r'^service_introspection must be one of off, metadata, '
                                      r"contents, got 'all'$"),

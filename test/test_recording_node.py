@@ -249,7 +249,6 @@ def test_replay_publishes_the_log_in_order(recorded, context, tmp_path):
                      durability=DurabilityPolicy.VOLATILE)
     for topic, kind in types.items():
         client.node.create_subscription(kind, topic, lambda m, t=topic: got.append((t, m)), qos)
-    started = time.monotonic()
     replayer = Process([sys.executable, '-m', 'randvib_ros.cli', 'bag', 'replay',
                         str(recorded['log']), '--rate', '4', '--wait-for-subscribers', '10'],
                        tmp_path / 'replay.log')
@@ -261,9 +260,8 @@ def test_replay_publishes_the_log_in_order(recorded, context, tmp_path):
         status = replayer.stop()
         client.close()
     assert status == 0, replayer.output()
-    assert [t for t, _ in got] == [t for t, _ in expected]
-    span = (expected[-1][1] - expected[0][1]) / 1e9
-    assert time.monotonic() - started >= span / 4
+    assert [t for t, _ in got] == [t for t, _ in expected]    # the pacing by --rate: in
+    # test_recording_files.py, on a clock of the test's own
     logged = [value for _, value in reader.decoded()]
     for (_, received), value in zip(got, logged):
         assert_same(value, received)
@@ -300,22 +298,28 @@ def test_log_path_parameter_turns_recording_on_and_off(tmp_path, context):
 
 
 def test_sigkill_loses_at_most_the_last_chunk(tmp_path, context):
+    """Calls found in the file before a SIGKILL (a chunk flushed) are all in it after."""
     log = tmp_path / 'crash.mcap'
     process = Process(node_command('-r', '__ns:=/crash', '-p', f'log_path:={log}'),
                       tmp_path / 'node.log')
     client = Client(context, target='/crash/randvib')
-    answered = []
+    answered, flushed, after_flush = [], set(), 0
     try:
         client.wait_ready()
-        end = time.monotonic() + 2.5 * FLUSH_PERIOD_S
+        deadline = time.monotonic() + 10 * FLUSH_PERIOD_S + TIMEOUT_S    # a hang guard only
         k = 0
-        while time.monotonic() < end:
+        while after_flush < 20:                  # calls after a flush, that the kill may lose
             fc = 50.0 + k if k else 600.0            # the first outside the band: a warning
             assert client.call(**dict(CALLS[0], hard_mounted_frequency=fc)).success
-            answered.append((time.monotonic(), fc))
+            answered.append(fc)
             k += 1
+            if flushed:
+                after_flush += 1
+            elif log.exists() and k % 10 == 0:
+                flushed = {c[0].hard_mounted_frequency
+                           for c in logged_calls(log, 'crash', unanswered_allowed=1)}
+            assert time.monotonic() < deadline, 'no chunk reached the file'
         process.popen.send_signal(signal.SIGKILL)
-        killed = time.monotonic()
         process.popen.wait(timeout=TIMEOUT_S)
     finally:
         client.close()
@@ -324,9 +328,8 @@ def test_sigkill_loses_at_most_the_last_chunk(tmp_path, context):
     reader = LogReader(log)
     assert not reader.complete                                 # no summary after SIGKILL
     logged = {c[0].hard_mounted_frequency for c in logged_calls(log, 'crash')}
-    durable = {fc for t, fc in answered if t < killed - FLUSH_PERIOD_S - 0.3}
-    assert durable and durable <= logged, (sorted(durable - logged), len(answered))
-    assert logged <= {fc for _, fc in answered}
+    assert flushed and flushed <= logged, (sorted(flushed - logged), len(answered))
+    assert logged <= set(answered)
     assert any(m.topic == '/crash/randvib/model_info' for m in reader.messages())
     assert randvib(['bag', 'verify', str(log)]) == 0
 

@@ -163,8 +163,8 @@ def test_parameters_refused_at_start_up_exit_2_with_one_line(tmp_path):
                                 'damping_ratio must be a number in (0, 1), ends excluded, '
                                 'got -0.5'),
         'integer duration below range': (['-p', 'log_max_duration:=-600'],
-                                         'log_max_duration must be a number equal to 0, or '
-                                         'from 1 to 1e9, got -600'),
+                                         'log_max_duration must be 0 or a number from 1 to '
+                                         '1e9 [s], got -600'),
         'sweep points zero': (['-p', 'max_sweep_points:=0'],
                               'max_sweep_points must be an integer from 1 to 10000000, got 0'),
         'mode zero': (['-p', 'modes:=0'],
@@ -176,7 +176,7 @@ def test_parameters_refused_at_start_up_exit_2_with_one_line(tmp_path):
                                   'max_sweep_points must be an integer from 1 to 10000000, '
                                   'got 1000000.0'),
         'boolean for text': (['-p', 'method:=true'],
-                             'method must be text: one of modal, paper, receptance, got True'),
+                             'method must be one of modal, paper, receptance, got True'),
         'params file, integer out of range': (['--params-file', str(params_file)],
                                               'damping_ratio must be a number in (0, 1), ends '
                                               'excluded, got 2'),

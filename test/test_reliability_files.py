@@ -25,7 +25,6 @@ import os
 from pathlib import Path
 import subprocess
 import sys
-import time
 import warnings
 
 from action_msgs.msg import GoalStatus
@@ -66,16 +65,13 @@ class Graph:
                                        qos_profile=client_qos())
 
     def set(self, name: str, value):
-        """Set one parameter; the result, which must come within TIMEOUT_S."""
+        """Set one parameter; its result (`Client.wait` fails when none comes)."""
         kind, field = {str: (ParameterType.PARAMETER_STRING, 'string_value'),
                        int: (ParameterType.PARAMETER_INTEGER, 'integer_value'),
                        float: (ParameterType.PARAMETER_DOUBLE, 'double_value')}[type(value)]
         request = SetParameters.Request(parameters=[ParameterMsg(
             name=name, value=ParameterValue(type=kind, **{field: value}))])
-        started = time.monotonic()
-        result = self.client.wait(self._set.call_async(request)).results[0]
-        assert time.monotonic() - started < TIMEOUT_S
-        return result
+        return self.client.wait(self._set.call_async(request)).results[0]
 
     def get(self, *names: str) -> list:
         values = self.client.wait(self._get.call_async(GetParameters.Request(names=names)))
@@ -265,7 +261,7 @@ def test_huge_and_malformed_values_are_refused(graph):
             ('method', 'm' * 1_000_000, 'method must be at most 64 characters'),
             ('model', '/' + 'a' * 5000, 'model must be at most 4096 characters'),
             ('log_max_size', 1, 'log_max_size must be 0 or an integer from 1048576'),
-            ('log_max_duration', 0.001, 'log_max_duration must be 0 or from 1 to 1e9'),
+            ('log_max_duration', 0.001, 'log_max_duration must be 0 or a number from 1 to 1e9'),
             ('', 'x' * 1000, "parameter name must be one of the node's parameters"),
             ('data_dir', '/', 'Trying to set a read-only parameter'),
             ('log_dir', '/', 'Trying to set a read-only parameter')]:

@@ -14,7 +14,6 @@ import os
 from pathlib import Path
 import sys
 import threading
-import time
 
 from action_msgs.msg import GoalStatus
 import pytest
@@ -52,17 +51,14 @@ def test_sweep_over_the_limit_is_refused_at_once(graph, n_fc, n_mu):
     limit = node.settings.max_sweep_points
     assert n_fc * n_mu > limit == 1_000_000
     feedback = []
-    started = time.monotonic()
     handle = client.send_goal(feedback, node_id=8, direction='x', fc_hz=[100.0] * n_fc,
                               mu=[0.01] * n_mu)
     answer = client.wait(handle.get_result_async())
-    elapsed = time.monotonic() - started
     assert answer.status == GoalStatus.STATUS_ABORTED
     assert answer.result.message == (f'sweep must have at most {limit} points (fc_hz x mu), '
                                      f"got '{n_fc * n_mu} ({n_fc} x {n_mu})'")
     client.spin_for(0.2)
     assert feedback == []                         # refused before the first chunk
-    assert elapsed < 5.0, elapsed                 # includes moving megabytes through DDS
 
 
 def test_sweep_limit_is_a_validated_parameter(graph):

@@ -35,17 +35,13 @@ the parameter services on worker threads, so evaluations are answered while a sw
 
 from __future__ import annotations
 
-import collections
-import dataclasses
 import os
 import sys
 import threading
 import time
 import warnings
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from randvib_interfaces.action import Sweep
-from randvib_interfaces.msg import ModelInfo, SweepResult
 from randvib_interfaces.srv import EvaluateComponent
 from rcl_interfaces.msg import (
     FloatingPointRange,
@@ -55,58 +51,41 @@ from rcl_interfaces.msg import (
     SetParametersResult,
 )
 import rclpy
-from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.action import ActionServer
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.service_introspection import ServiceIntrospectionState
 
-from randvib_ros import __version__
 from randvib_ros.core.analysis import RandvibWarning, evaluate_component, warm_up
-from randvib_ros.core.errors import InputError, RandvibError, show
-from randvib_ros.core.sweep import SweepCancelled, sweep_component
-from randvib_ros.node.convert import (
-    goal_to_kwargs,
-    model_info_from_model,
-    request_to_kwargs,
-    response_from_error,
-    response_from_load,
-    sweep_result_from_grid,
-)
+from randvib_ros.core.errors import RandvibError, show
+from randvib_ros.node.convert import request_to_kwargs, response_from_error, response_from_load
 from randvib_ros.node.executor import ServingExecutor
-from randvib_ros.node.recorder import (
-    NodeRecorder,
-    RecordingConfig,
-    make_topic,
-    ros_type_name,
-    service_event_topic,
-)
+from randvib_ros.node.log_session import LogSession
+from randvib_ros.node.recorder import NodeRecorder, make_topic, ros_type_name, service_event_topic
 from randvib_ros.node.settings import (
     PARAMETERS,
+    SPECS,
     NodeSettings,
     ParameterSpec,
     converted_value,
     settings_from_parameters,
 )
-from randvib_ros.recording.layout import metadata_record
+from randvib_ros.node.sweeps import SweepQueue, SweepRunner
+from randvib_ros.node.topics import RecordingStatus, ResultTopics
 
 NODE_NAME = 'randvib'
 """Default node name: the node's names resolve under /randvib/ (or /<namespace>/randvib/)."""
 
-FEEDBACK_PERIOD_S = 0.05
-"""Shortest interval between two sweep feedback messages [s] (first and last always sent)."""
+MAX_WAITING_GOALS = 256
+"""Sweep goals the node holds behind the running one (`SweepQueue`)."""
 
 REQUEST_QUEUE_DEPTH = 256
 """Evaluate requests the service holds while it computes. ROS's default of 10 silently drops
 the oldest requests, which then never get an answer, as soon as more than 10 clients wait."""
-
-MAX_WAITING_GOALS = 256
-"""Sweep goals the node holds behind the running one; a goal beyond them is aborted at once
-with the reason (an action can only reject a goal without one)."""
 
 SHUTDOWN_POLL_S = 0.2
 """How often the node checks that its context is still valid [s] (see `_wake_on_shutdown`)."""
@@ -172,6 +151,10 @@ class RandvibNode(Node):
     """
     Random-vibration loads of components on one secondary structure, over ROS 2.
 
+    The node holds the parameters and the evaluate service, and composes the rest: the
+    latched topics (`ResultTopics`), the recording (`LogSession`, its state on /diagnostics
+    by `RecordingStatus`) and the sweep action (`SweepQueue` running `SweepRunner`).
+
     Raises `RandvibError` at construction when the parameters it starts with are invalid
     (`InputError` when rclpy refuses one against its descriptor), having released what it
     created.
@@ -181,7 +164,7 @@ class RandvibNode(Node):
         # Before Node.__init__: rclpy destroys the nodes of a context at its shutdown, so
         # `destroy_node` may run on a node whose construction failed.
         self._stopping = threading.Event()
-        self._recorder = None
+        self._log = None
         self._validated = (None, None)          # the change on_set_parameters accepted last
         self._sweep_server = None
         super().__init__(node_name, **kwargs)
@@ -203,38 +186,36 @@ class RandvibNode(Node):
         self.add_on_set_parameters_callback(self.on_set_parameters)
         self.add_post_set_parameters_callback(self.on_parameters_set)
 
-        self._sweep_lock = threading.Lock()
-        self._active_goal = None
-        self._waiting_goals: collections.deque = collections.deque()
-        self._overflow_goals: set[int] = set()
-
-        self._model_info_pub = self.create_publisher(ModelInfo, '~/model_info', latched_qos())
-        self._sweep_pub = self.create_publisher(SweepResult, '~/sweep_results', latched_qos())
         self.evaluate_group = MutuallyExclusiveCallbackGroup()   # run inline by the executor
         self._evaluate_srv = self.create_service(
             EvaluateComponent, '~/evaluate_component', self.on_evaluate,
             qos_profile=service_qos(), callback_group=self.evaluate_group)
-        self._model_info = None
-        # Transient-local, so that a monitor started later still gets the last status; a
-        # volatile subscriber (rqt_robot_monitor, diagnostic_aggregator) matches it too.
-        self._diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics',
-                                                      latched_qos())
-        self._recorder = NodeRecorder(
-            self._report_recording_fault, EvaluateComponent,
-            service_event_topic(self._evaluate_srv.service_name))
-        self._apply_recording(None)
+        event_topic = make_topic(service_event_topic(self._evaluate_srv.service_name),
+                                 ros_type_name(EvaluateComponent.Event),
+                                 depth=REQUEST_QUEUE_DEPTH)
+        self._log = LogSession(self, RecordingStatus(self, latched_qos()), event_topic)
+        self._topics = ResultTopics(self, self._log.recorder, latched_qos())
+        self._log.apply(self._topics, self._settings)
         self._apply_introspection()
+        self.sweeps = SweepQueue(                   # one sweep runs, the others wait
+            SweepRunner(self, lambda: self._settings, self._topics.publish_sweep_result,
+                        self._stopping), self._stopping, MAX_WAITING_GOALS)
         self._sweep_server = ActionServer(
-            self, Sweep, '~/sweep', execute_callback=self.execute_sweep,
-            goal_callback=self.on_goal, handle_accepted_callback=self.on_goal_accepted,
-            cancel_callback=self.on_cancel, callback_group=MutuallyExclusiveCallbackGroup(),
-            **action_server_qos())
+            self, Sweep, '~/sweep', execute_callback=self.sweeps.execute,
+            goal_callback=self.sweeps.on_goal, handle_accepted_callback=self.sweeps.on_accepted,
+            cancel_callback=self.sweeps.on_cancel,
+            callback_group=MutuallyExclusiveCallbackGroup(), **action_server_qos())
         self.publish_model_info()
 
     @property
     def settings(self) -> NodeSettings:
         """The parameters in force (each request reads them once, at its start)."""
         return self._settings
+
+    @property
+    def recorder(self) -> NodeRecorder:
+        """The MCAP recorder (its `files`, `failed` and `config`)."""
+        return self._log.recorder
 
     def _parameter_values(self) -> dict:
         return {spec.name: self.get_parameter(spec.name).value for spec in PARAMETERS}
@@ -266,14 +247,13 @@ class RandvibNode(Node):
                 return
             except InvalidParameterValueException:      # out of the descriptor's range
                 pass
-        raise InputError(f'{spec.name} must be {spec.rule}, got {show(given)}')
+        raise spec.refusal(given)
 
     def before_set_parameters(self, parameters: list[Parameter]) -> list[Parameter]:
         """Give an integer set at run time the parameter's type, as at start-up (`_declare`)."""
-        specs = {spec.name: spec for spec in PARAMETERS}
         converted = []
         for parameter in parameters:
-            spec = specs.get(parameter.name)
+            spec = SPECS.get(parameter.name)
             value = None if spec is None else converted_value(spec, parameter.value)
             converted.append(parameter if value is None or value is parameter.value
                              else Parameter(parameter.name, value=value))
@@ -316,86 +296,13 @@ class RandvibNode(Node):
         if self._settings.model is not previous.model:
             self.publish_model_info()
             self.get_logger().info(f'model {self._settings.model.source} loaded')
-        self._apply_recording(previous)
+        self._log.apply(self._topics, self._settings, previous)
         if self._settings.service_introspection != previous.service_introspection:
             self._apply_introspection()
 
     def publish_model_info(self) -> None:
         """Publish the loaded model on ~/model_info (latched), and record it."""
-        self._model_info = model_info_from_model(self._settings.model)
-        if self._recorder is not None:             # logged first: see `log_flush`
-            self._recorder.message(self._model_info_pub.topic_name, self._model_info)
-        self._model_info_pub.publish(self._model_info)
-
-    # --- recording --------------------------------------------------------------------------
-
-    @property
-    def recorder(self) -> NodeRecorder:
-        """The MCAP recorder (its `files`, `failed` and `config`)."""
-        return self._recorder
-
-    @staticmethod
-    def _recording_config(settings: NodeSettings | None) -> RecordingConfig | None:
-        if settings is None or not settings.log_path:
-            return None
-        return RecordingConfig(settings.log_path, settings.log_max_size,
-                               settings.log_max_duration, settings.log_flush)
-
-    def _metadata(self) -> dict[str, str]:
-        model_info = self._model_info or model_info_from_model(self._settings.model)
-        return metadata_record(__version__, self.get_fully_qualified_name(),
-                               self._settings.model.source, model_info.model_hash,
-                               self._settings.values(), time.time_ns())
-
-    def _apply_recording(self, previous: NodeSettings | None) -> None:
-        """Open, change or close the log at start and after a parameter change."""
-        config = self._recording_config(self._settings)
-        before = self._recording_config(previous)
-        if config is not None and before is not None and \
-                dataclasses.replace(config, flush=before.flush) == before:
-            self._recorder.set_flush(config.flush)             # the same log goes on
-            self._recorder.metadata(self._metadata())          # the parameters now in force
-            return
-        if config is None:
-            if before is not None:
-                self._recorder.stop()
-                self.get_logger().info(f'recording to {before.path} stopped')
-                self._publish_recording_status(DiagnosticStatus.OK,
-                                               f'recording to {before.path} stopped')
-            return
-        initial = []
-        if self._model_info is not None:
-            initial.append((self._model_info_pub.topic_name, self._model_info, time.time_ns()))
-        self._recorder.start(config, self._log_topics(), initial=initial,
-                             metadata=self._metadata())
-        if self._recorder.active:
-            self.get_logger().info(f'recording to {config.path}')
-            self._publish_recording_status(DiagnosticStatus.OK, f'recording to {config.path}')
-
-    def _report_recording_fault(self, text: str) -> None:
-        """A recording fault: on the node's log and as an ERROR on /diagnostics."""
-        self.get_logger().error(text)
-        self._publish_recording_status(DiagnosticStatus.ERROR, text)
-
-    def _publish_recording_status(self, level: bytes, text: str) -> None:
-        """
-        The recording's state as diagnostic_msgs/DiagnosticArray on /diagnostics.
-
-        Published on every change, transient-local: a monitor started later still gets the
-        last one (a fault at start-up, say), so no periodic republishing is needed and an
-        idle node has no timer to wake it.
-        """
-        config = self._recorder.config
-        status = DiagnosticStatus(
-            level=level, name=f'{self.get_name()}: recording', message=text,
-            hardware_id=self.get_fully_qualified_name(),
-            values=[KeyValue(key='log_path', value=str(config.path) if config else '')])
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = self.get_clock().now().to_msg()
-        try:
-            self._diagnostics_pub.publish(array)
-        except _rclpy.RCLError:
-            pass                        # shutting down: the log line is all that can go out
+        self._topics.publish_model_info(self._settings.model)
 
     def _apply_introspection(self) -> None:
         """Publish (or not) the evaluate service's events, as `service_introspection` says."""
@@ -405,21 +312,11 @@ class RandvibNode(Node):
                      self._settings.service_introspection]
         self._evaluate_srv.configure_introspection(self.get_clock(), service_qos(), state)
 
-    def _log_topics(self) -> list:
-        return [
-            make_topic(self._model_info_pub.topic_name, ros_type_name(ModelInfo),
-                       transient_local=True, depth=1),
-            make_topic(self._sweep_pub.topic_name, ros_type_name(SweepResult),
-                       transient_local=True, depth=1),
-            make_topic(self._recorder.event_topic, ros_type_name(EvaluateComponent.Event),
-                       depth=REQUEST_QUEUE_DEPTH),
-        ]
-
     # --- the evaluate service ---------------------------------------------------------------
 
     def write_log(self) -> None:
         """Write the log's waiting messages now (the executor calls it between requests)."""
-        self._recorder.drain()
+        self._log.recorder.drain()
 
     def on_evaluate(self, request: EvaluateComponent.Request,
                     response: EvaluateComponent.Response) -> EvaluateComponent.Response:
@@ -434,102 +331,8 @@ class RandvibNode(Node):
             response = response_from_error(str(exc))
         else:
             response = response_from_load(load, response)
-        self._recorder.evaluation(request, response, received_ns, time.time_ns())
+        self._log.recorder.evaluation(request, response, received_ns, time.time_ns())
         return response
-
-    # --- the sweep action -------------------------------------------------------------------
-
-    def on_goal(self, goal: Sweep.Goal) -> GoalResponse:
-        """Accept goals until the node stops: a bad one ends aborted with the reason."""
-        return GoalResponse.REJECT if self._stopping.is_set() else GoalResponse.ACCEPT
-
-    def on_cancel(self, goal_handle) -> CancelResponse:
-        """Accept every cancel request; the sweep stops at its next progress report."""
-        return CancelResponse.ACCEPT
-
-    def on_goal_accepted(self, goal_handle) -> None:
-        """
-        Start the goal now, or after the sweeps already accepted (one runs at a time).
-
-        A goal beyond `MAX_WAITING_GOALS` waiting ones starts too, to be aborted at once.
-        """
-        with self._sweep_lock:
-            start = self._active_goal is None
-            if start:
-                self._active_goal = goal_handle
-            elif len(self._waiting_goals) < MAX_WAITING_GOALS:
-                self._waiting_goals.append(goal_handle)
-            else:
-                self._overflow_goals.add(id(goal_handle))
-                start = True
-        if start:
-            goal_handle.execute()
-
-    def execute_sweep(self, goal_handle) -> Sweep.Result:
-        """Run one sweep goal, then start the next waiting one."""
-        with self._sweep_lock:
-            overflow = id(goal_handle) in self._overflow_goals
-            self._overflow_goals.discard(id(goal_handle))
-        if overflow:
-            goal_handle.abort()
-            return Sweep.Result(success=False, message=(
-                f'sweep queue full: {MAX_WAITING_GOALS} goals wait already; send it later'))
-        try:
-            return self._run_sweep(goal_handle)
-        finally:
-            # rclpy keeps the goal handle, and with it the request, for the action's
-            # result_timeout (10 s): its arrays go now (16 refused 1e7-point goals held 1.7 GB).
-            goal_handle.request.fc_hz, goal_handle.request.mu = [], []
-            with self._sweep_lock:
-                following = self._waiting_goals.popleft() if self._waiting_goals else None
-                self._active_goal = following
-            if following is not None and not self._stopping.is_set():
-                following.execute()
-
-    def _run_sweep(self, goal_handle) -> Sweep.Result:
-        settings = self._settings
-        goal = goal_handle.request
-        if goal_handle.is_cancel_requested:
-            goal_handle.canceled()
-            return Sweep.Result(success=False, message='sweep cancelled before it started')
-        last_sent = [-1.0]
-
-        def progress(done: int, total: int) -> bool:
-            if self._stopping.is_set() or not self.context.ok():
-                return False
-            now = time.monotonic()
-            if done == total or now - last_sent[0] >= FEEDBACK_PERIOD_S:
-                last_sent[0] = now
-                self._unless_shut_down(goal_handle.publish_feedback, Sweep.Feedback(
-                    fraction_done=done / total, points_done=done, points_total=total))
-            return not goal_handle.is_cancel_requested
-
-        try:
-            kwargs = goal_to_kwargs(goal, settings)
-            grid = sweep_component(settings.model, settings.psd, progress=progress, **kwargs)
-        except SweepCancelled as exc:
-            if goal_handle.is_cancel_requested:
-                self._unless_shut_down(goal_handle.canceled)
-                return Sweep.Result(success=False, message=str(exc))
-            self._unless_shut_down(goal_handle.abort)
-            return Sweep.Result(success=False, message=f'{exc}: the node is shutting down')
-        except RandvibError as exc:
-            goal_handle.abort()
-            return Sweep.Result(success=False, message=str(exc))
-        result = sweep_result_from_grid(grid, goal, kwargs, settings.model.source,
-                                        stamp=self.get_clock().now().to_msg())
-        self._recorder.message(self._sweep_pub.topic_name, result)   # first: `log_flush`
-        self._sweep_pub.publish(result)
-        goal_handle.succeed()
-        return Sweep.Result(success=True, message='', result=result)
-
-    def _unless_shut_down(self, call, *args) -> None:
-        """Publish through the action server; once the context is shut down, skip quietly."""
-        try:
-            call(*args)
-        except _rclpy.RCLError:
-            if self.context.ok():
-                raise
 
     # --- life cycle -------------------------------------------------------------------------
 
@@ -540,8 +343,8 @@ class RandvibNode(Node):
     def destroy_node(self) -> None:
         """Stop sweeps, close the log (summary and index), then release the ROS entities."""
         self.stop()
-        if self._recorder is not None:
-            self._recorder.stop()
+        if self._log is not None:
+            self._log.stop()
         if self._sweep_server is not None:
             self._sweep_server.destroy()
         super().destroy_node()
@@ -591,7 +394,7 @@ def main(args=None) -> int:
     warnings.simplefilter('ignore', RandvibWarning)  # returned in each response instead
     try:
         rclpy.init(args=args)
-    except _rclpy.RCLError as exc:                  # e.g. ROS_SECURITY_* without a keystore
+    except RuntimeError as exc:     # rcl's RCLError, e.g. ROS_SECURITY_* without a keystore
         print(f'randvib_node: error: {_one_line(exc)}', file=sys.stderr)
         return EXIT_MIDDLEWARE
     node = None
@@ -609,7 +412,7 @@ def main(args=None) -> int:
     except RandvibError as exc:
         print(f'randvib_node: error: {exc}', file=sys.stderr)
         status = EXIT_BAD_PARAMETERS
-    except _rclpy.RCLError as exc:
+    except RuntimeError as exc:                     # rcl's RCLError (not exported by rclpy)
         # A signal can shut the context down while the executor rebuilds its wait set: that
         # is the clean stop asked for. Otherwise the middleware refused, e.g. security.
         if node is None or node.context.ok():

@@ -8,7 +8,7 @@ the values in force into a `NodeSettings` with `settings_from_parameters`, which
 
 from __future__ import annotations
 
-from collections.abc import Collection, Mapping
+from collections.abc import Callable, Collection, Mapping
 import contextlib
 from dataclasses import dataclass
 from functools import cached_property
@@ -67,9 +67,85 @@ MAX_WORD_CHARS = 64
 
 
 @dataclass(frozen=True)
+class Rule:
+    """
+    What a parameter's value must be, stated once: its words, its check and its bounds.
+
+    Attributes
+    ----------
+    text : str
+        The rule in words, with the value's type ('an integer from 1 to 10000000').
+    check : callable or None
+        True for a value that follows the rule; None when the value is checked where it is
+        read (a model or PSD file, a mode list), with a message of its own.
+    bounds : (float, float) or None
+        Inclusive bounds of a number, for the ROS descriptor's range (the check may
+        exclude the ends, or allow 0 below them).
+
+    """
+
+    text: str
+    check: Callable[[object], bool] | None = None
+    bounds: tuple[float, float] | None = None
+
+
+def words(text: str) -> Rule:
+    """A text parameter's rule, checked where its value is read."""
+    return Rule(text)
+
+
+def one_of(choices: Collection[str]) -> Rule:
+    """One of `choices`."""
+    return Rule(f"one of {', '.join(choices)}", lambda value: value in choices)
+
+
+def _is_integer(value) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def integers(low: int, high: int, zero: bool = False) -> Rule:
+    """An integer from `low` to `high`, or also 0 with `zero`."""
+    text = f'an integer from {low} to {high}'
+    return Rule(f'0 or {text}' if zero else text,
+                lambda value: _is_integer(value) and (
+                    low <= value <= high or (zero and value == 0)),
+                (0 if zero else low, high))
+
+
+def _number_text(value: float) -> str:
+    return f'{value:g}'.replace('e+0', 'e').replace('e+', 'e')         # 1e9, not 1e+09
+
+
+def numbers(low: float, high: float, zero: bool = False, ends: bool = True) -> Rule:
+    """A number from `low` to `high` (`ends` False: both excluded), or also 0 with `zero`."""
+    low_text, high_text = _number_text(low), _number_text(high)
+    if ends:
+        text = f'a number from {low_text} to {high_text}'
+
+        def inside_range(value):
+            return low <= value <= high
+    else:
+        text = f'a number in ({low_text}, {high_text}), ends excluded'
+
+        def inside_range(value):
+            return low < value < high
+    return Rule(f'0 or {text}' if zero else text,
+                lambda value: _is_number(value) and (
+                    inside_range(value) or (zero and value == 0)),
+                (0.0 if zero else float(low), float(high)))
+
+
+@dataclass(frozen=True)
 class ParameterSpec:
     """
-    One node parameter: name, default, unit, documentation and numeric range.
+    One node parameter: name, default, documentation and the rule its value follows.
+
+    Its ROS descriptor's constraints and range, and the message refusing a value, all come
+    from `rule` (with `unit` and `max_chars`).
 
     Attributes
     ----------
@@ -80,10 +156,10 @@ class ParameterSpec:
         parameter's type).
     description : str
         What it is, with its unit in brackets.
-    constraints : str
-        The rule a value must follow, in words (ROS `additional_constraints`).
-    range : (float, float) or None
-        Inclusive bounds for a number (the validator may exclude the ends).
+    rule : Rule
+        What a value must be.
+    unit : str or None
+        The value's unit, stated after the rule ('B', 's').
     max_chars : int or None
         Longest value of a text parameter [characters].
     read_only : bool
@@ -94,94 +170,110 @@ class ParameterSpec:
     name: str
     default: str | int | float
     description: str
-    constraints: str
-    range: tuple[float, float] | None = None
+    rule: Rule
+    unit: str | None = None
     max_chars: int | None = None
     read_only: bool = False
 
     @property
-    def rule(self) -> str:
-        """What a value must be, its type included ('a number in (0, 1), ends excluded')."""
-        if isinstance(self.default, str):
-            return f'text: {self.constraints}'
-        if isinstance(self.default, float):
-            return f'a number {self.constraints}'
-        return self.constraints                         # 'an integer from ...'
+    def constraints(self) -> str:
+        """The rule in words, as the descriptor states it (ROS `additional_constraints`)."""
+        text = f'{self.rule.text} [{self.unit}]' if self.unit else self.rule.text
+        if self.rule.check is None and self.max_chars is not None:
+            text = f'{text}; at most {self.max_chars} characters'
+        return text
+
+    @property
+    def range(self) -> tuple[float, float] | None:
+        """Inclusive bounds of a number (the descriptor's range), else None."""
+        return self.rule.bounds
+
+    def refusal(self, value) -> InputError:
+        """The one-line error refusing `value`: the parameter, its rule and the value."""
+        return InputError(f'{self.name} must be {self.constraints}, got {show(value)}')
+
+    def checked(self, value):
+        """`value` if it follows the rule (or is checked elsewhere); else raise `refusal`."""
+        if self.rule.check is not None and not self.rule.check(value):
+            raise self.refusal(value)
+        return value
 
 
 PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec('model', DEFAULT_MODEL,
                   'modal model of the secondary structure, loaded at start-up and on change '
                   '(set it again to read a changed file)',
-                  f"'{DEFAULT_MODEL}' or a model file; at run time a file must lie inside "
-                  f'data_dir; at most {MAX_PATH_CHARS} characters', max_chars=MAX_PATH_CHARS),
+                  words(f"'{DEFAULT_MODEL}' or a model file; at run time a file must lie inside "
+                        'data_dir'), max_chars=MAX_PATH_CHARS),
     ParameterSpec('psd', DEFAULT_PSD,
                   'base acceleration PSD [g^2/Hz]: a preset, a CSV file (Hz, g^2/Hz) or '
                   "breakpoints 'F:S,F:S' (Hz:g^2/Hz), log-log between them",
-                  f"one of {', '.join(PRESET_NAMES)}, a CSV path (at run time inside data_dir) "
-                  f"or 'F:S,F:S'; at most {MAX_BREAKPOINTS} breakpoints and "
-                  f'{MAX_BREAKPOINT_CHARS} characters', max_chars=MAX_BREAKPOINT_CHARS),
+                  words(f"one of {', '.join(PRESET_NAMES)}, a CSV path (at run time inside "
+                        f"data_dir) or 'F:S,F:S'; at most {MAX_BREAKPOINTS} breakpoints"),
+                  max_chars=MAX_BREAKPOINT_CHARS),
     ParameterSpec('damping_ratio', DEFAULT_DAMPING_RATIO,
                   'modal viscous damping ratio zeta [-] (Q = 1 / (2 zeta)) used when a request '
                   'leaves damping_ratio at zero',
-                  'in (0, 1), ends excluded', (0.0, 1.0)),
+                  numbers(0, 1, ends=False)),
     ParameterSpec('modes', 'all',
                   "structure modes kept when a request leaves modes empty: 'all', 'auto' "
                   "(the paper's 1 % effective-mass rule) or 1-based numbers '1-5,7'",
-                  f"'all', 'auto' or 1-based mode numbers of the model; at most "
-                  f'{MAX_MODE_SPEC_CHARS} characters', max_chars=MAX_MODE_SPEC_CHARS),
+                  words("'all', 'auto' or 1-based mode numbers of the model"),
+                  max_chars=MAX_MODE_SPEC_CHARS),
     ParameterSpec('method', 'modal',
                   f'coupled method used when a request leaves method empty: {method_list(True)}',
-                  f"one of {', '.join(METHODS)}", max_chars=MAX_WORD_CHARS),
+                  one_of(METHODS), max_chars=MAX_WORD_CHARS),
     ParameterSpec('max_sweep_points', DEFAULT_MAX_SWEEP_POINTS,
                   'largest sweep grid (fc_hz x mu) a goal may ask for; larger ones are refused '
                   'up front [-]',
-                  f'an integer from 1 to {MAX_SWEEP_POINTS_LIMIT}', (1, MAX_SWEEP_POINTS_LIMIT)),
+                  integers(1, MAX_SWEEP_POINTS_LIMIT)),
     ParameterSpec('max_sweep_memory', DEFAULT_MAX_SWEEP_MEMORY,
                   'most working memory a sweep goal may need (64 MiB of chunks plus 80 B a '
                   'point); goals that need more are refused up front [B]',
-                  f'an integer from {CHUNK_BYTES} to {MAX_SWEEP_MEMORY_LIMIT}',
-                  (CHUNK_BYTES, MAX_SWEEP_MEMORY_LIMIT)),
+                  integers(CHUNK_BYTES, MAX_SWEEP_MEMORY_LIMIT), unit='B'),
     ParameterSpec('log_path', '',
                   "MCAP log of every evaluate request and response, sweep result and model "
                   "info: a '.mcap' file, or a folder of numbered files (rosbag2 layout); "
                   'empty = no recording; a change closes the current log and opens the new one',
-                  "empty, a path ending in '.mcap', or a folder path; at run time inside "
-                  f'log_dir; at most {MAX_PATH_CHARS} characters', max_chars=MAX_PATH_CHARS),
+                  words("empty, a path ending in '.mcap', or a folder path; at run time inside "
+                        'log_dir'), max_chars=MAX_PATH_CHARS),
     ParameterSpec('log_max_size', 0,
                   'split the log into numbered files before one exceeds this size [B]; '
                   '0 = no size limit (rosbag2 --max-bag-size)',
-                  f'0, or an integer from {MIN_LOG_SIZE} to {MAX_LOG_SIZE}', (0, MAX_LOG_SIZE)),
+                  integers(MIN_LOG_SIZE, MAX_LOG_SIZE, zero=True), unit='B'),
     ParameterSpec('log_max_duration', 0.0,
                   'split the log into numbered files each spanning at most this time [s]; '
                   '0 = no time limit (rosbag2 --max-bag-duration)',
-                  f'equal to 0, or from {MIN_LOG_DURATION_S:g} to 1e9', (0.0, 1e9)),
+                  numbers(MIN_LOG_DURATION_S, 1e9, zero=True), unit='s'),
     ParameterSpec('log_flush', 'chunk',
                   "when the log reaches the OS: 'chunk' (1 MiB or 1 s at a time, after the "
                   "responses: a SIGKILL loses up to the last second), 'message' (each call, "
                   "sweep result and model info written before its response: a SIGKILL loses "
                   "nothing answered) or 'fsync' ('message' forced to the disk: a power loss "
                   'loses nothing answered; milliseconds a call)',
-                  f"one of {', '.join(FLUSH_MODES)}", max_chars=MAX_WORD_CHARS),
+                  one_of(FLUSH_MODES), max_chars=MAX_WORD_CHARS),
     ParameterSpec('service_introspection', 'off',
                   'publish every evaluate request and response on '
                   "~/evaluate_component/_service_event (rcl service introspection, what "
                   "'randvib bag record' and 'ros2 bag record --services' record): 'off', "
                   "'metadata' (event times and ids) or 'contents' (with the messages)",
-                  f"one of {', '.join(INTROSPECTION_STATES)}", max_chars=MAX_WORD_CHARS),
+                  one_of(INTROSPECTION_STATES), max_chars=MAX_WORD_CHARS),
     ParameterSpec('data_dir', '',
                   'the folder whose model and PSD files may be named at run time (start-up '
                   'only); empty = run-time changes of model and psd name built-in models, '
                   'presets and breakpoints only',
-                  f'empty or an existing folder; read-only; at most {MAX_PATH_CHARS} characters',
+                  words('empty or an existing folder; read-only'),
                   max_chars=MAX_PATH_CHARS, read_only=True),
     ParameterSpec('log_dir', '',
                   'the folder inside which log_path may be set at run time (start-up only); '
                   'empty = log_path is set at start-up only',
-                  f'empty or an existing folder; read-only; at most {MAX_PATH_CHARS} characters',
+                  words('empty or an existing folder; read-only'),
                   max_chars=MAX_PATH_CHARS, read_only=True),
 )
 """The node's parameters, in declaration order."""
+
+SPECS: dict[str, ParameterSpec] = {spec.name: spec for spec in PARAMETERS}
+"""Each parameter's specification, by name."""
 
 PARAMETER_DEFAULTS: dict[str, str | int | float] = {p.name: p.default for p in PARAMETERS}
 """Default value of each parameter."""
@@ -325,38 +417,23 @@ def settings_from_parameters(values: Mapping[str, object], previous: NodeSetting
             model = load_model(source, default_cutoff_hz=cutoff_for_psd(psd))
     else:
         psd, model = previous.psd, previous.model
-    damping_ratio = float(merged['damping_ratio'])
-    as_damping(damping_ratio)
+    damping_ratio = float(SPECS['damping_ratio'].checked(merged['damping_ratio']))
+    as_damping(damping_ratio)                               # and the core's own limits
     modes = str(merged['modes']).strip()
     spec = parse_mode_spec(modes)
     if isinstance(spec, list):
         require(bool(spec) and all(1 <= n <= model.mode_count for n in spec), 'modes',
                 f'be 1-based mode numbers from 1 to {model.mode_count} ({model.source})',
                 modes)
-    method = str(merged['method']).strip()
-    require(method in METHODS, 'method', f'be one of {", ".join(METHODS)}', method)
-    limit = merged['max_sweep_points']
-    require(isinstance(limit, int) and 1 <= limit <= MAX_SWEEP_POINTS_LIMIT, 'max_sweep_points',
-            f'be an integer from 1 to {MAX_SWEEP_POINTS_LIMIT}', limit)
-    memory = merged['max_sweep_memory']
-    require(isinstance(memory, int) and CHUNK_BYTES <= memory <= MAX_SWEEP_MEMORY_LIMIT,
-            'max_sweep_memory', f'be an integer from {CHUNK_BYTES} to {MAX_SWEEP_MEMORY_LIMIT} '
-            '[B]', memory)
+    method = SPECS['method'].checked(str(merged['method']).strip())
+    limit = SPECS['max_sweep_points'].checked(merged['max_sweep_points'])
+    memory = SPECS['max_sweep_memory'].checked(merged['max_sweep_memory'])
     log_path = str(merged['log_path']).strip()
-    log_max_size = merged['log_max_size']
-    require(isinstance(log_max_size, int) and (
-        log_max_size == 0 or MIN_LOG_SIZE <= log_max_size <= MAX_LOG_SIZE), 'log_max_size',
-        f'be 0 or an integer from {MIN_LOG_SIZE} to {MAX_LOG_SIZE} [B]', log_max_size)
-    log_max_duration = merged['log_max_duration']
-    require(isinstance(log_max_duration, (int, float)) and (
-        log_max_duration == 0 or MIN_LOG_DURATION_S <= log_max_duration <= 1e9),
-        'log_max_duration', f'be 0 or from {MIN_LOG_DURATION_S:g} to 1e9 [s]', log_max_duration)
-    log_flush = str(merged['log_flush']).strip()
-    require(log_flush in FLUSH_MODES, 'log_flush', f'be one of {", ".join(FLUSH_MODES)}',
-            log_flush)
-    introspection = str(merged['service_introspection']).strip()
-    require(introspection in INTROSPECTION_STATES, 'service_introspection',
-            f'be one of {", ".join(INTROSPECTION_STATES)}', introspection)
+    log_max_size = SPECS['log_max_size'].checked(merged['log_max_size'])
+    log_max_duration = SPECS['log_max_duration'].checked(merged['log_max_duration'])
+    log_flush = SPECS['log_flush'].checked(str(merged['log_flush']).strip())
+    introspection = SPECS['service_introspection'].checked(
+        str(merged['service_introspection']).strip())
     return NodeSettings(model=model, psd=psd, psd_spec=psd_spec, damping_ratio=damping_ratio,
                         modes=modes or 'all', method=method, max_sweep_points=int(limit),
                         max_sweep_memory=int(memory),
