@@ -56,3 +56,28 @@ def test_inline_group_runs_in_the_spinning_thread_and_the_rest_on_the_pool():
     assert seen['inline'] == {spinner.ident}
     assert seen['pooled'] and spinner.ident not in seen['pooled']
     assert after == [spinner.ident] * CALLS          # after each inline callback, no other
+
+
+def test_spin_until_future_complete_serves_the_call_and_returns_on_its_answer():
+    """The executor spins the server and its own client until the answer, in one thread."""
+    with ros_context() as context:
+        node = Node('executor_self_call', context=context)
+        inline = MutuallyExclusiveCallbackGroup()
+        node.create_service(Trigger, 'executor_test/self',
+                            lambda request, response: Trigger.Response(success=True,
+                                                                       message='inline'),
+                            callback_group=inline)
+        client = node.create_client(Trigger, 'executor_test/self', qos_profile=client_qos())
+        executor = ServingExecutor([inline], 2, context=context)
+        executor.add_node(node)
+        try:
+            assert client.wait_for_service(timeout_sec=TIMEOUT_S)
+            future = client.call_async(Trigger.Request())
+            executor.spin_until_future_complete(future, timeout_sec=TIMEOUT_S)
+            assert future.done() and future.result().message == 'inline'
+            never = executor.create_future()            # nothing completes it
+            executor.spin_until_future_complete(never, timeout_sec=0.2)
+            assert not never.done()                     # it returned at the timeout
+        finally:
+            executor.shutdown()
+            node.destroy_node()

@@ -246,8 +246,8 @@ def test_model_info_is_latched(graph, truss):
 
 def test_goal_and_cancel_callbacks(graph):
     node, _ = graph
-    assert node.on_goal(Sweep.Goal()) == GoalResponse.ACCEPT
-    assert node.on_cancel(None) == CancelResponse.ACCEPT
+    assert node.sweeps.on_goal(Sweep.Goal()) == GoalResponse.ACCEPT
+    assert node.sweeps.on_cancel(None) == CancelResponse.ACCEPT
 
 
 def test_sweep_action_feedback_result_and_topic(graph, truss, paper_psd):
@@ -334,7 +334,7 @@ def test_stopping_node_refuses_goals_and_stops_its_sweep(truss):
             answer = client.wait(handle.get_result_async())
             assert answer.status == GoalStatus.STATUS_ABORTED
             assert answer.result.message.endswith('the node is shutting down')
-            assert node.on_goal(Sweep.Goal()) == GoalResponse.REJECT
+            assert node.sweeps.on_goal(Sweep.Goal()) == GoalResponse.REJECT
             client.close()
         node.destroy_node()
 
