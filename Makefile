@@ -20,7 +20,7 @@ OUTPUT := output
 setup: $(STAMP)
 	scripts/build_interfaces.sh $(VENV)
 	$(PIP) --no-deps --no-build-isolation --force-reinstall .
-	$(PY) -P -c 'from randvib_ros.core.analysis import warm_up; warm_up()'
+	$(PY) -P -c 'from randvib_ros.core.warm_up import warm_up; warm_up()'
 
 $(STAMP):
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)

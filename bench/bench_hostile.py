@@ -79,8 +79,10 @@ def sloped_psd_text(count: int) -> str:
 
 def time_psd(repeats: int) -> dict:
     """Median evaluation time [s] per PSD and its ratio to the 'paper' PSD."""
-    from randvib_ros.core.analysis import PlacementCache, RandvibWarning, evaluate_component
+    from randvib_ros.core.analysis import evaluate_component
     from randvib_ros.core.errors import RandvibError
+    from randvib_ros.core.placement import PlacementCache
+    from randvib_ros.core.warning import RandvibWarning
     from randvib_ros.io.models import load_model
     from randvib_ros.io.psd_files import resolve_psd
 

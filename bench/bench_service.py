@@ -70,7 +70,7 @@ def serve() -> int:
     from rclpy.node import Node
     from std_srvs.srv import Trigger
 
-    from randvib_ros.core.analysis import RandvibWarning
+    from randvib_ros.core.warning import RandvibWarning
     from randvib_ros.node.server import RandvibNode, node_executor
 
     class TimedNode(RandvibNode):
@@ -250,7 +250,8 @@ def core_rate(requests: int) -> dict:
     """The same evaluations in this process, with the response built: p50 [ms] and rate."""
     import warnings
 
-    from randvib_ros.core.analysis import PlacementCache, evaluate_component
+    from randvib_ros.core.analysis import evaluate_component
+    from randvib_ros.core.placement import PlacementCache
     from randvib_ros.io.models import load_model
     from randvib_ros.io.psd_files import resolve_psd
     from randvib_ros.node.convert import response_from_load

@@ -28,9 +28,10 @@ import tracemalloc
 
 import numpy as np
 
-from randvib_ros.core.analysis import evaluate_component, resolve_placement
+from randvib_ros.core.analysis import evaluate_component
 from randvib_ros.core.damping import Damping
 from randvib_ros.core.modal import solve_modes
+from randvib_ros.core.placement import resolve_placement
 from randvib_ros.core.psd import preset_psd
 from randvib_ros.core.reference import direct_response
 from randvib_ros.core.sweep import component_mean_squares

@@ -15,13 +15,7 @@ import warnings
 import numpy as np
 
 from randvib_ros import __version__
-from randvib_ros.core.analysis import (
-    DEFAULT_DURATION_S,
-    RandvibWarning,
-    evaluate_component,
-    resolve_placement,
-)
-from randvib_ros.core.coupled import METHODS, method_list
+from randvib_ros.core.analysis import DEFAULT_DURATION_S, evaluate_component
 from randvib_ros.core.damping import DEFAULT_DAMPING_RATIO, Damping
 from randvib_ros.core.design import (
     TEST_SPEC_MAX_BREAKPOINTS,
@@ -33,10 +27,13 @@ from randvib_ros.core.design import (
     tune_connection,
 )
 from randvib_ros.core.errors import InputError, RandvibError, require
+from randvib_ros.core.methods import METHODS, method_list
 from randvib_ros.core.modal import parse_mode_spec
+from randvib_ros.core.placement import resolve_placement
 from randvib_ros.core.psd import psd_from_g2
 from randvib_ros.core.sweep import sweep_component
 from randvib_ros.core.units import DIRECTIONS, STANDARD_GRAVITY
+from randvib_ros.core.warning import RandvibWarning
 from randvib_ros.io.models import DEFAULT_MODEL, cutoff_for_psd, load_model
 from randvib_ros.io.output_files import CSV_SUFFIXES, PLOT_SUFFIXES, OutputPath
 from randvib_ros.io.progress import QUIET_HELP, ProgressBar
@@ -427,7 +424,7 @@ def run_evaluate(args) -> int:
     case = load.case
     inputs = _inputs(args, model, psd, case.placement, component={
         **_masses_of(case.component_mass, case.mass_ratio),
-        'hard_mounted_frequency_hz': case.hard_mounted_frequency_hz})
+        'hard_mounted_frequency_hz': case.fc_hz})
     data = {'inputs': inputs, **load_to_dict(load)}
     derived = None
     if args.test_spec:

@@ -6,27 +6,28 @@ import tracemalloc
 import numpy as np
 import pytest
 
-from randvib_ros.core import analysis
-from randvib_ros.core.analysis import (
-    PlacementCache,
-    RandvibWarning,
-    coupled_transfers,
-    default_output_grid,
-    evaluate_component,
-    placement_key,
-    resolve_case,
-    transfers,
-)
-from randvib_ros.core.coupled import flat_psd_response
+from randvib_ros.core.analysis import evaluate_component, resolve_case
+from randvib_ros.core.coupled import bare_transfer, flat_psd_response
 from randvib_ros.core.damping import Damping
 from randvib_ros.core.errors import InputError
 from randvib_ros.core.estimates import expected_peak_factor, miles_rms
+from randvib_ros.core.methods import method_named
+from randvib_ros.core.methods.modal import CoupledModalMethod
+from randvib_ros.core.methods.receptance import ReceptanceMethod
+from randvib_ros.core.placement import PlacementCache, default_output_grid, placement_key
 from randvib_ros.core.psd import PsdSpec
 from randvib_ros.core.spectral import integrate_adaptive, spectral_moments
 from randvib_ros.core.units import accel_to_g
+from randvib_ros.core.warning import RandvibWarning
 from randvib_ros.io.psd_files import resolve_psd
 
 CASE_A = dict(node_id=8, direction='x', hard_mounted_frequency_hz=144.4, mass_ratio=0.001)
+
+
+def transfers(case):
+    """The component's, its mount's and the bare mount's transfers of a case."""
+    (component, mount), _ = method_named(case.method).transfers(case)
+    return component, mount, bare_transfer(*case.placement.structure, case.damping)
 
 
 def evaluate(truss, psd, **changes):
@@ -108,7 +109,7 @@ def test_mass_and_ratio_give_the_same_answer(truss, paper_psd):
 
 def test_sigma_is_the_integral_of_the_component_psd(truss, paper_psd):
     load = evaluate(truss, paper_psd)
-    component, mount, bare, _ = transfers(load.case)
+    component, mount, bare = transfers(load.case)
     for transfer, sigma in ((component, load.sigma), (mount, load.interface_sigma),
                             (bare, load.bare_sigma)):
         numeric = integrate_adaptive(lambda f, h=transfer: np.abs(h(f)[0]) ** 2 * paper_psd(f),
@@ -128,7 +129,7 @@ def test_eq26_interface_psd_dips_at_the_component_frequency(truss, paper_psd):
 
 def test_miles_uses_the_bare_mount_psd_at_fc(truss, paper_psd):
     load = evaluate(truss, paper_psd)
-    _, _, bare, _ = transfers(load.case)
+    _, _, bare = transfers(load.case)
     s_yc = abs(bare([144.4])[0, 0]) ** 2 * paper_psd(144.4)
     assert load.miles_sigma == pytest.approx(miles_rms(144.4, s_yc, 10.0), rel=1e-14)
     assert load.miles_ratio == pytest.approx(load.miles_sigma / load.sigma)
@@ -258,11 +259,11 @@ def test_flat_psd_shortcut_gives_the_transfers_answer_exactly(truss, method, whe
     for fc, mu in ((12.0, 1e-4), (144.4, 0.001), (333.0, 0.3), (650.0, 1.0)):
         case, _ = resolve_case(truss, psd, hard_mounted_frequency_hz=fc, mass_ratio=mu,
                                method=method, **where)
-        shortcut = flat_psd_response(case.placement.coupled_system, case.damping, method,
-                                     case.component_mass, fc, psd.flat_segments, grid,
-                                     input_psd)
+        shortcut = flat_psd_response(case.placement.coupled_system, case.damping,
+                                     method == 'paper', case.component_mass, fc,
+                                     psd.flat_segments, grid, input_psd)
         assert shortcut is not None                   # solved without the dense solver
-        pair, coupled = coupled_transfers(case)
+        pair, coupled = method_named(method).transfers(case)
         moments = spectral_moments(pair, psd, (0, 2)).sum(axis=-1)
         expected = (moments[0, 0], moments[0, 1], moments[1, 0], coupled.frequencies_hz,
                     *(pair.power(grid).sum(axis=-2) * input_psd))
@@ -274,10 +275,11 @@ def test_flat_psd_shortcut_gives_the_transfers_answer_exactly(truss, method, whe
 
 
 def test_evaluations_on_a_flat_psd_take_the_shortcut(truss, paper_psd, monkeypatch):
-    def no_transfers(case):
+    def no_transfers(self, case):
         raise AssertionError('the transfers were formed')
 
-    monkeypatch.setattr(analysis, 'coupled_transfers', no_transfers)
+    monkeypatch.setattr(CoupledModalMethod, 'transfers', no_transfers)
+    monkeypatch.setattr(ReceptanceMethod, 'transfers', no_transfers)
     for method in ('modal', 'paper'):
         assert evaluate(truss, paper_psd, method=method).sigma > 0
     with pytest.raises(AssertionError, match='the transfers were formed'):

@@ -10,8 +10,8 @@ import pytest
 import yaml
 
 from randvib_ros.cli import build_parser, main
-from randvib_ros.core.analysis import resolve_placement
-from randvib_ros.core.coupled import METHODS, method_list
+from randvib_ros.core.methods import METHODS, method_list
+from randvib_ros.core.placement import resolve_placement
 from randvib_ros.core.psd import parse_breakpoints
 from randvib_ros.io.modal_file import model_hash, write_modal_file
 from randvib_ros.io.models import DEFAULT_MODEL, load_model
@@ -269,6 +269,9 @@ def test_method_lists_come_from_the_core():
         method_lines = [line for line in text.splitlines()
                         if re.match(r'\s*(string )?method', line)]
         assert method_lines and all(listed in line for line in method_lines), path
+        for line in method_lines:                         # exactly the registry's methods
+            named = re.findall(r"'(\w+)'", line.split('#', 1)[1])
+            assert named == [*METHODS], (path, line)
         assert "'modal' or 'paper'" not in text and 'modal | paper' not in text, path
     assert yaml.safe_load((ROOT / 'config/randvib.yaml').read_text())['/**'][
         'ros__parameters']['method'] in METHODS

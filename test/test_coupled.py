@@ -46,12 +46,12 @@ def test_batched_solution_equals_one_by_one():
                                    rtol=1e-12)
 
 
-@pytest.mark.parametrize('method', ['modal', 'paper'])
-def test_transfer_tends_to_the_undamped_two_dof_response(method):
+@pytest.mark.parametrize('as_printed', [False, True])                 # 'modal', 'paper'
+def test_transfer_tends_to_the_undamped_two_dof_response(as_printed):
     freq, phi, l_r, t = chain_as_modal()
     fc = np.sqrt(K2 / M2) / (2 * np.pi)
     modes = solve_coupled(freq, phi, l_r, t, M2, fc)
-    component, mount = component_transfer(modes, Damping.constant(1e-9), method, fc)
+    component, mount = component_transfer(modes, Damping.constant(1e-9), as_printed, fc)
     f = np.array([5.0, 60.0, 250.0, 900.0, 3000.0])            # away from the resonances
     w2 = (2 * np.pi * f) ** 2
     det = (K1 + K2 - w2 * M1) * (K2 - w2 * M2) - K2**2
@@ -65,6 +65,6 @@ def test_modal_component_acceleration_vanishes_at_high_frequency():
     # Absolute acceleration of a spring-mounted mass falls off: the constant terms cancel.
     freq, phi, l_r, t = chain_as_modal()
     modes = solve_coupled(freq, phi, l_r, t, M2, 150.0)
-    component, _ = component_transfer(modes, Damping.constant(0.05), 'modal', 150.0)
+    component, _ = component_transfer(modes, Damping.constant(0.05), False, 150.0)
     h, _, _ = component.pole_residue()
     assert abs(h[0]) < 1e-12

@@ -96,7 +96,7 @@ def test_interface_force(truss, paper_psd):
 
 
 def test_tuning_says_when_the_least_sigma_is_a_bound(truss, paper_psd):
-    from randvib_ros.core.analysis import RandvibWarning
+    from randvib_ros.core.warning import RandvibWarning
 
     soft = tune_connection(truss, paper_psd, fc_bounds_hz=paper_psd.band_hz, mu=0.01,
                            node_id=8, direction='x')
@@ -115,7 +115,7 @@ def test_tuning_says_when_the_least_sigma_is_a_bound(truss, paper_psd):
 
 
 def test_an_fc_range_outside_the_band_warns_and_drops_what_does_not_apply(truss, paper_psd):
-    from randvib_ros.core.analysis import RandvibWarning
+    from randvib_ros.core.warning import RandvibWarning
 
     with pytest.warns(RandvibWarning, match=r'^fc range 600-700 Hz lies outside the PSD band '
                                             r"1-500 Hz: Miles' estimate is zero there$"):

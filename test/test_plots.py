@@ -8,7 +8,7 @@ import matplotlib.image
 import numpy as np
 import pytest
 
-from randvib_ros.core.analysis import evaluate_component, resolve_placement
+from randvib_ros.core.analysis import evaluate_component
 from randvib_ros.core.damping import Damping
 from randvib_ros.core.design import (
     derive_test_spec,
@@ -16,6 +16,7 @@ from randvib_ros.core.design import (
     rank_mountings,
     tune_connection,
 )
+from randvib_ros.core.placement import resolve_placement
 from randvib_ros.core.psd import preset_psd
 from randvib_ros.core.sweep import sweep_component
 from randvib_ros.io import plots

@@ -48,11 +48,12 @@ def test_modal_equals_direct_frf_and_paper_is_within_one_percent(truss_fe, truss
 
 
 def test_transfer_functions_agree_pointwise(truss_fe, truss, paper_psd):
-    from randvib_ros.core.analysis import resolve_case, transfers
+    from randvib_ros.core.analysis import resolve_case
+    from randvib_ros.core.methods import method_named
 
     case, _ = resolve_case(truss, paper_psd, node_id=11, direction='y', excitation='x',
                            hard_mounted_frequency_hz=91.9, mass_ratio=0.05)
-    component, mount, _, _ = transfers(case)
+    (component, mount), _ = method_named(case.method).transfers(case)
     reference = direct_response(truss_fe, fe_dof(truss_fe, 11, 1), case.component_mass, 91.9,
                                 np.array([1.0, 0.0, 0.0]), Damping.constant(0.05))
     f = np.geomspace(1, 500, 301)

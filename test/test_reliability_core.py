@@ -15,17 +15,14 @@ import warnings
 import numpy as np
 import pytest
 
-from randvib_ros.core.analysis import (
-    FC_RANGE_FACTOR,
-    MIN_MASS_RATIO,
-    RandvibWarning,
-    evaluate_component,
-)
+from randvib_ros.core.analysis import evaluate_component
 from randvib_ros.core.coupled import solve_coupled
 from randvib_ros.core.errors import InputError
 from randvib_ros.core.modal import MAX_MODE_NUMBERS, MAX_MODE_SPEC_CHARS, parse_mode_spec
 from randvib_ros.core.receptance import MAX_QUADRATURE_NODES, quadrature_grid
+from randvib_ros.core.requests import FC_RANGE_FACTOR, MIN_MASS_RATIO
 from randvib_ros.core.sweep import sweep_component
+from randvib_ros.core.warning import RandvibWarning
 from randvib_ros.io.psd_files import resolve_psd
 
 PLACE = dict(node_id=8, direction='x')

@@ -38,9 +38,10 @@ from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters
 from ros_support import TIMEOUT_S, Client, Process, node_command, ros_context
 
-from randvib_ros.core.analysis import RandvibWarning, evaluate_component
+from randvib_ros.core.analysis import evaluate_component
 from randvib_ros.core.psd import MAX_BREAKPOINT_CHARS, MAX_BREAKPOINTS, preset_psd
 from randvib_ros.core.units import accel_to_g
+from randvib_ros.core.warning import RandvibWarning
 from randvib_ros.io.modal_file import content_hash, model_hash, write_modal_file
 from randvib_ros.io.models import DEFAULT_MODEL, load_model
 from randvib_ros.node.client import client_qos

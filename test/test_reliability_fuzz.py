@@ -25,8 +25,9 @@ import pytest
 from rclpy.parameter import Parameter
 from ros_support import TIMEOUT_S, Client, Process, node_command, ros_context
 
-from randvib_ros.core.analysis import RandvibWarning, evaluate_component
+from randvib_ros.core.analysis import evaluate_component
 from randvib_ros.core.units import accel_to_g
+from randvib_ros.core.warning import RandvibWarning
 from randvib_ros.node.server import RandvibNode, node_executor
 
 SCALE = float(os.environ.get('RANDVIB_FUZZ_SCALE', '1'))

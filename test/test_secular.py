@@ -5,8 +5,8 @@ from hypothesis import strategies as st
 import numpy as np
 import pytest
 
-from randvib_ros.core.analysis import resolve_placement
 from randvib_ros.core.coupled import _dense_solution, solve_coupled
+from randvib_ros.core.placement import resolve_placement
 from randvib_ros.core.secular import solve_one
 
 

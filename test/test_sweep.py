@@ -3,14 +3,16 @@
 import numpy as np
 import pytest
 
-from randvib_ros.core.analysis import RandvibWarning, evaluate_component, resolve_placement
+from randvib_ros.core.analysis import evaluate_component
 from randvib_ros.core.errors import InputError
+from randvib_ros.core.placement import resolve_placement
 from randvib_ros.core.psd import preset_psd
 from randvib_ros.core.sweep import (
     SweepCancelled,
     component_mean_squares,
     sweep_component,
 )
+from randvib_ros.core.warning import RandvibWarning
 
 FC = np.geomspace(20, 500, 23)
 MU = [1e-4, 1e-2, 0.2]

@@ -24,48 +24,9 @@ import numpy as np
 
 from randvib_ros.core.compiled import kernel
 from randvib_ros.core.damping import Damping
-from randvib_ros.core.errors import InputError, show
+from randvib_ros.core.errors import InputError
 from randvib_ros.core.secular import solve_one
 from randvib_ros.core.spectral import ModalTransfer, moment_rows, power_rows
-
-METHOD_SUMMARIES = {
-    'modal': 'the coupled modal response, the default',
-    'paper': 'Eq. 19 as printed',
-    'receptance': 'rank-one coupling, structure and component damped separately',
-}
-"""One line per method, for command help, parameter descriptions and interface comments."""
-
-METHODS = tuple(METHOD_SUMMARIES)
-"""Named ways of turning the coupled response into accelerations.
-
-'modal' (the default): absolute accelerations taken directly from the coupled modal
-response, base motion + elastic motion of the mount + delta, every coupled mode damped by
-its own ratio. This is exactly the uniform modal damping of the complete model, so with all
-modes it equals the direct frequency response of the complete FE model.
-
-'paper': Eq. 19 exactly as printed, the component's absolute acceleration obtained from
-delta through the component's own spring and dashpot, -(omega_c^2 + 2 i zeta omega omega_c)
-delta, and the mounting-point acceleration from Eq. 24 (hence Eq. 26). The dashpot
-2 zeta omega_c m_c is not the damping that uniform modal damping puts between the component
-and its mount, so this differs from 'modal' by 0.2-0.6 % on the paper's cases and more for
-heavy, soft-mounted components.
-
-'receptance': the rank-one coupling of `randvib_ros.core.receptance`, with the structure's
-fixed-base modes and the component's dashpot damped separately; its cost per component does
-not grow with the number of modes.
-"""
-
-
-def method_list(summaries: bool = False) -> str:
-    """
-    The methods as text, "'modal', 'paper' or 'receptance'", each with its summary if asked.
-
-    Every list of methods a user reads (command help, the node's parameter description, the
-    interface comments, config/randvib.yaml) is this text, so none forgets a method.
-    """
-    names = [f"'{name}'" + (f' ({METHOD_SUMMARIES[name]})' if summaries else '')
-             for name in METHODS]
-    return f'{", ".join(names[:-1])} or {names[-1]}' if len(names) > 1 else names[0]
 
 
 @dataclass(frozen=True)
@@ -313,7 +274,7 @@ def _span(values: np.ndarray) -> str:
     return f'{low:g}' if low == high else f'{low:g}..{high:g}'
 
 
-def component_transfer(modes: CoupledModes, damping: Damping, method: str,
+def component_transfer(modes: CoupledModes, damping: Damping, as_printed: bool,
                        component_freq_hz) -> ModalTransfer:
     """
     Absolute accelerations of the component and of its mount per unit base acceleration.
@@ -324,8 +285,9 @@ def component_transfer(modes: CoupledModes, damping: Damping, method: str,
         A batch of coupled solutions, batch shape B.
     damping : Damping
         Modal damping, evaluated at each coupled frequency.
-    method : str
-        'modal' or 'paper' (see `METHODS`).
+    as_printed : bool
+        False: the 'modal' method's accelerations; True: the 'paper' method's, Eqs. 20 and 25
+        as printed (see `randvib_ros.core.methods`).
     component_freq_hz : float or B-shaped float
         f_c [Hz] of each component ('paper' uses it for the component's dashpot).
 
@@ -346,11 +308,9 @@ def component_transfer(modes: CoupledModes, damping: Damping, method: str,
               mount      -sum_j Psi_N+1,j L_j (f_c^2 - f^2 + 2 i zeta f f_c) / D_j (Eq. 25)
 
     """
-    if method not in ('modal', 'paper'):
-        raise ValueError(f'method must be one of {", ".join(METHODS)}, got {show(method)}')
     batch, (n_inputs, modes_count) = modes.participation.shape[:-2], modes.participation.shape[-2:]
     fc = np.broadcast_to(np.asarray(component_freq_hz, float), batch)
-    paper = method == 'paper'
+    paper = bool(as_printed)
     constant, numerators = _pair_numerators(
         np.ascontiguousarray(modes.participation).reshape(-1, n_inputs, modes_count),
         np.ascontiguousarray(modes.mount_shapes).reshape(-1, modes_count),
@@ -395,7 +355,7 @@ def _pair_numerators(participation, mount, delta, rigid, fc, zeta_c, paper):
     return constant, numerators
 
 
-def flat_psd_response(system: CoupledSystem, damping: Damping, method: str,
+def flat_psd_response(system: CoupledSystem, damping: Damping, as_printed: bool,
                       component_mass: float, component_freq_hz: float, flat_segments: tuple,
                       grid: np.ndarray, input_psd: np.ndarray) -> tuple | None:
     """
@@ -410,8 +370,8 @@ def flat_psd_response(system: CoupledSystem, damping: Damping, method: str,
         The structure at the mounting DOF.
     damping : Damping
         Modal damping.
-    method : str
-        'modal' or 'paper'.
+    as_printed : bool
+        The 'paper' method's accelerations, else the 'modal' method's (`component_transfer`).
     component_mass, component_freq_hz : float
         m_c [kg] and f_c [Hz].
     flat_segments : (f_lo, f_hi, level)
@@ -432,7 +392,7 @@ def flat_psd_response(system: CoupledSystem, damping: Damping, method: str,
         system.diagonal, system.projections, system.rigid_motion, mass, fc)
     if not solved[0]:
         return None
-    paper = method == 'paper'
+    paper = bool(as_printed)
     squares, psds = _flat_pair_response(
         freq, participation, mount, delta, system.rigid_motion, damping.at(freq), fc,
         damping.at(fc) if paper else fc, paper, *flat_segments, grid, input_psd)

@@ -12,16 +12,12 @@ import warnings
 
 import numpy as np
 
-from randvib_ros.core.analysis import (
-    Placement,
-    RandvibWarning,
-    resolve_placement,
-    validate_components,
-)
 from randvib_ros.core.errors import require
 from randvib_ros.core.estimates import LightComponentAsymptote, light_component_asymptote
 from randvib_ros.core.modal import ModalModel
+from randvib_ros.core.placement import Placement, resolve_placement
 from randvib_ros.core.psd import OCTAVE_DB, PsdSpec, psd_from_g2
+from randvib_ros.core.requests import validate_components
 from randvib_ros.core.sweep import (
     ENVELOPE_FC_RTOL,
     Progress,
@@ -32,6 +28,7 @@ from randvib_ros.core.sweep import (
     sigma_function,
 )
 from randvib_ros.core.units import DIRECTIONS, STANDARD_GRAVITY
+from randvib_ros.core.warning import RandvibWarning
 
 ENVELOPE_POINTS_PER_OCTAVE = 24
 """Density of the f_c grid searched for envelope maxima [1/octave] (refined afterwards)."""

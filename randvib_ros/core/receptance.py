@@ -149,6 +149,23 @@ def mount_receptance(structure_freq_hz: np.ndarray, mount_shapes: np.ndarray,
     return MountReceptance(freq_hz=f, weights=w * psd(f), base=base, accelerance=accelerance)
 
 
+def smallest_damping(structure_freq_hz: np.ndarray, damping: Damping, component_freq_hz) -> float:
+    """The least damping ratio [-] of the structure's modes [Hz] and the components' f_c [Hz]."""
+    return float(min(np.min(damping.at(structure_freq_hz)), np.min(damping.at(component_freq_hz))))
+
+
+def tabulate_mount(structure: tuple, damping: Damping, psd: PsdSpec,
+                   component_freq_hz) -> MountReceptance:
+    """
+    `mount_receptance` on the grid that resolves components of these f_c [Hz].
+
+    `structure` is (structure_freq_hz, mount_shapes, participation, rigid_motion) as for
+    `mount_functions`; the grid is set by `smallest_damping`.
+    """
+    return mount_receptance(*structure, damping, psd,
+                            smallest_damping(structure[0], damping, component_freq_hz))
+
+
 @dataclass(frozen=True)
 class ReceptanceTransfer:
     """
@@ -191,9 +208,8 @@ class ReceptanceTransfer:
 
     def moment(self, psd: PsdSpec, order: int = 0) -> float:
         """Int f^order |H|^2 S df summed over the inputs, on the quadrature grid."""
-        zeta_min = min(float(np.min(self.damping.at(self.structure[0]))),
-                       float(self.damping.at(self.component_freq_hz)))
-        f, w = quadrature_grid(psd, zeta_min)
+        f, w = quadrature_grid(psd, smallest_damping(self.structure[0], self.damping,
+                                                     self.component_freq_hz))
         return float((np.abs(self(f)) ** 2).sum(axis=0) @ (w * f**order * psd(f)))
 
 

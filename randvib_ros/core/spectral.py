@@ -133,6 +133,17 @@ def squared_magnitude(values: np.ndarray) -> np.ndarray:
     return values.real**2 + values.imag**2
 
 
+def response_psd(transfer, grid: np.ndarray, input_psd: np.ndarray) -> np.ndarray:
+    """
+    PSD of a response on `grid` [Hz] under `input_psd` there, summed over the inputs.
+
+    `transfer` is any transfer with `power(freq_hz)` (batch ..., n_inputs); the sum runs
+    over its last batch axis, the uncorrelated inputs, and the result has the units of
+    `input_psd` times |H|^2.
+    """
+    return transfer.power(grid).sum(axis=-2) * input_psd
+
+
 def integral_abs2(transfer: ModalTransfer, f_lo: float, f_hi: float) -> np.ndarray:
     """
     Exact integral of |H(f)|^2 over [f_lo, f_hi] [Hz]: shape (...,).

@@ -4,8 +4,9 @@ Sweeps over the component's hard-mounted frequency and mass, evaluated in batche
 Every (f_c, m_c) point of a placement is independent, so points are evaluated many at once:
 the coupled eigenproblems of a chunk by the compiled secular-equation solver, their exact
 integrals by one batched closed form, or, for the 'receptance' method, one array expression
-on a shared quadrature grid. Chunks are sized to a memory budget, so any sweep runs in
-bounded memory, run on every core, and a progress callback between chunks can cancel.
+on a shared quadrature grid (each method's `mean_squares`). Chunks are sized to a memory
+budget, so any sweep runs in bounded memory, run on every core, and a progress callback
+between chunks can cancel.
 """
 
 from __future__ import annotations
@@ -19,19 +20,15 @@ import warnings
 
 import numpy as np
 
-from randvib_ros.core.analysis import (
-    Placement,
-    RandvibWarning,
-    resolve_placement,
-    validate_components,
-)
-from randvib_ros.core.coupled import bare_transfer, component_transfer
+from randvib_ros.core.coupled import bare_transfer
 from randvib_ros.core.errors import InputError, require
 from randvib_ros.core.estimates import miles_rms
+from randvib_ros.core.methods import method_named
 from randvib_ros.core.modal import ModalModel
+from randvib_ros.core.placement import Placement, resolve_placement
 from randvib_ros.core.psd import PsdSpec
-from randvib_ros.core.receptance import component_mean_square, mount_receptance
-from randvib_ros.core.spectral import spectral_moment
+from randvib_ros.core.requests import validate_components
+from randvib_ros.core.warning import RandvibWarning
 
 CHUNK_BYTES = 64 << 20
 """Working memory the chunks of points in flight may use together [bytes]."""
@@ -124,23 +121,14 @@ def component_mean_squares(placement: Placement, psd: PsdSpec, component_mass, f
     mass = np.atleast_1d(np.asarray(component_mass, float))
     fc = np.atleast_1d(np.asarray(fc_hz, float))
     out = np.empty(len(mass))
-    structure = placement.structure
-    mount = None
-    if placement.method == 'receptance' or (mass == 0).any():
-        zeta = placement.damping
-        zeta_min = float(min(np.min(zeta.at(structure[0])), np.min(zeta.at(fc))))
-        mount = mount_receptance(*structure, zeta, psd, zeta_min)
-    if placement.method == 'receptance':
-        per_point = 16 * 8 * len(mount.freq_hz)
-    else:
-        # CoupledModes and the transfer's numerators, poles and residues: ~20 complex per mode
-        per_point = 16 * 20 * len(placement.rigid_motion) * (len(structure[0]) + 1)
+    batch = method_named(placement.method).mean_squares(placement, psd, mass, fc)
+    per_point = batch.bytes_per_point
     workers = max(1, min(WORKERS, len(mass) // MIN_POINTS_PER_WORKER))
     chunk = max(1, min(CHUNK_BYTES // (per_point * workers), -(-len(mass) // workers)))
     parts = [slice(start, start + chunk) for start in range(0, len(mass), chunk)]
 
     def run(part: slice) -> None:
-        out[part] = _chunk_mean_squares(placement, psd, mount, mass[part], fc[part])
+        out[part] = batch.evaluate(mass[part], fc[part])
 
     def report(part: slice) -> None:
         done = min(part.stop, len(mass))
@@ -173,23 +161,6 @@ def component_mean_squares(placement: Placement, psd: PsdSpec, component_mass, f
             for _, future in pending:
                 future.cancel()
     return out
-
-
-def _chunk_mean_squares(placement: Placement, psd: PsdSpec, mount, mass: np.ndarray,
-                        fc: np.ndarray) -> np.ndarray:
-    """`component_mean_squares` of one chunk [(m/s^2)^2]; `mount` is needed for zero masses."""
-    if placement.method == 'receptance':
-        return component_mean_square(mount, mass, fc, placement.damping)
-    values = np.empty(len(mass))
-    zero = mass == 0
-    if zero.any():
-        values[zero] = component_mean_square(mount, mass[zero], fc[zero], placement.damping)
-    if (~zero).any():
-        coupled = placement.coupled_system.solve(mass[~zero], fc[~zero])
-        component, _ = component_transfer(coupled, placement.damping, placement.method,
-                                          fc[~zero])
-        values[~zero] = spectral_moment(component, psd).sum(axis=-1)
-    return values
 
 
 def miles_sigmas(placement: Placement, psd: PsdSpec, fc_hz) -> np.ndarray:

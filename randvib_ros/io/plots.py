@@ -283,7 +283,7 @@ def plot_psds(load: ComponentLoad, path: str | None = None, *,
 def _case_line(load: ComponentLoad) -> str:
     case = load.case
     return (f'node {case.node_id} {DIRECTIONS[case.axis]}, m_c = {case.component_mass:.4g} kg '
-            f'(mu = {case.mass_ratio:.3g}), f_c = {case.hard_mounted_frequency_hz:g} Hz')
+            f'(mu = {case.mass_ratio:.3g}), f_c = {case.fc_hz:g} Hz')
 
 
 def _draw_psds(ax, load: ComponentLoad) -> None:
@@ -297,8 +297,8 @@ def _draw_psds(ax, load: ComponentLoad) -> None:
               (load.input_psd, 'base input', dict(color=REFERENCE_GREY, ls=':', lw=1.4)))
     for values, label, style in series:
         ax.plot(f, np.maximum(accel_psd_to_g2(values), 1e-30), label=label, **style)
-    ax.axvline(load.case.hard_mounted_frequency_hz, color='#000000', lw=0.8, ls=(0, (1, 3)),
-               label=f'f_c = {load.case.hard_mounted_frequency_hz:g} Hz')
+    ax.axvline(load.case.fc_hz, color='#000000', lw=0.8, ls=(0, (1, 3)),
+               label=f'f_c = {load.case.fc_hz:g} Hz')
 
 
 def _psd_axes(ax, load: ComponentLoad, extra=()) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from randvib_ros import __version__
-from randvib_ros.core.analysis import ComponentLoad, Placement
+from randvib_ros.core.analysis import ComponentLoad
 from randvib_ros.core.damping import Damping
 from randvib_ros.core.design import (
     TEST_SPEC_MAX_BREAKPOINTS,
@@ -15,6 +15,7 @@ from randvib_ros.core.design import (
     Tuning,
 )
 from randvib_ros.core.modal import ModalModel
+from randvib_ros.core.placement import Placement
 from randvib_ros.core.psd import PsdSpec
 from randvib_ros.core.sweep import SweepGrid
 from randvib_ros.core.units import DIRECTIONS, accel_psd_to_g2, accel_to_g
@@ -172,7 +173,7 @@ def load_to_dict(load: ComponentLoad, with_arrays: bool = True) -> dict:
         'excitation': [_floats(v) for v in case.excitation],
         'component_mass_kg': case.component_mass,
         'mass_ratio': case.mass_ratio,
-        'hard_mounted_frequency_hz': case.hard_mounted_frequency_hz,
+        'hard_mounted_frequency_hz': case.fc_hz,
         'method': case.method,
         'sigma_g': accel_to_g(load.sigma),
         'peak_3sigma_g': accel_to_g(load.peak_3sigma),

@@ -275,7 +275,8 @@ def verify_log(reader: LogReader, sweeps: bool = True, progress=None) -> VerifyR
     `progress(done, total)`, if given, is called as each message (service event or sweep
     result) has been dealt with.
     """
-    from randvib_ros.core.analysis import RandvibWarning, evaluate_component
+    from randvib_ros.core.analysis import evaluate_component
+    from randvib_ros.core.warning import RandvibWarning
     from randvib_ros.node.convert import (
         request_to_kwargs,
         response_from_error,

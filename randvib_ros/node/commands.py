@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import textwrap
 
-from randvib_ros.core.coupled import method_list
+from randvib_ros.core.methods import method_list
 from randvib_ros.core.units import DIRECTIONS
 from randvib_ros.io.output_files import PLOT_SUFFIXES, OutputPath
 from randvib_ros.io.progress import QUIET_HELP

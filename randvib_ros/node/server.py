@@ -66,9 +66,11 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.service_introspection import ServiceIntrospectionState
 
 from randvib_ros import __version__
-from randvib_ros.core.analysis import RandvibWarning, evaluate_component, warm_up
+from randvib_ros.core.analysis import evaluate_component
 from randvib_ros.core.errors import InputError, RandvibError, show
 from randvib_ros.core.sweep import SweepCancelled, sweep_component
+from randvib_ros.core.warm_up import warm_up
+from randvib_ros.core.warning import RandvibWarning
 from randvib_ros.node.convert import (
     goal_to_kwargs,
     model_info_from_model,

@@ -14,11 +14,11 @@ from dataclasses import dataclass
 from functools import cached_property
 import os
 
-from randvib_ros.core.analysis import PlacementCache
-from randvib_ros.core.coupled import METHODS, method_list
 from randvib_ros.core.damping import DEFAULT_DAMPING_RATIO, as_damping
 from randvib_ros.core.errors import InputError, require, show
+from randvib_ros.core.methods import METHODS, method_list
 from randvib_ros.core.modal import MAX_MODE_SPEC_CHARS, ModalModel, parse_mode_spec
+from randvib_ros.core.placement import PlacementCache
 from randvib_ros.core.psd import MAX_BREAKPOINT_CHARS, MAX_BREAKPOINTS, PRESET_NAMES, PsdSpec
 from randvib_ros.core.sweep import CHUNK_BYTES
 from randvib_ros.io.input_files import confined_to, inside

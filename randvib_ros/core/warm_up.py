@@ -1,0 +1,40 @@
+"""Compiling, or loading from numba's cache, the core's kernels before the first request."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from randvib_ros.core.analysis import evaluate_component
+from randvib_ros.core.modal import solve_modes
+from randvib_ros.core.placement import PlacementCache
+from randvib_ros.core.psd import PsdSpec
+from randvib_ros.core.sweep import sweep_component
+from randvib_ros.core.truss import assemble_truss, paper_truss
+from randvib_ros.core.warning import RandvibWarning
+
+
+def warm_up() -> None:
+    """
+    Compile, or load from numba's on-disk cache, every kernel evaluations and sweeps run.
+
+    Evaluations and sweeps of the paper truss on a flat and a sloped PSD, by 'modal' and
+    'paper', take each compiled path with the argument types of a real request. The node
+    calls it at start-up so that its first request is answered at full speed; `make setup`
+    calls it after installing, since compiling everything takes tens of seconds, once per
+    installation, and loading it from the cache about half a second.
+    """
+    model = solve_modes(assemble_truss(paper_truss()), 'warm-up')
+    component = dict(node_id=8, direction='x', mass_ratio=1e-3)
+    flat = PsdSpec(np.array([1.0, 500.0]), np.ones(2))
+    sloped = PsdSpec(np.array([1.0, 20.0, 500.0]), np.array([1.0, 2.0, 2.0]))
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', RandvibWarning)
+        for psd in (flat, sloped):
+            placements = PlacementCache(model, psd, capacity=2)
+            for method in ('modal', 'paper'):
+                evaluate_component(model, psd, placements=placements, method=method,
+                                   hard_mounted_frequency_hz=100.0, **component)
+                sweep_component(model, psd, fc_hz=[50.0, 100.0], mu=[1e-3], node_id=8,
+                                direction='x', method=method)
