@@ -10,7 +10,7 @@ from conftest import OP2_FIXTURE
 import numpy as np
 import pytest
 
-from randvib_ros import cli
+from randvib_ros.commands import main as command_line
 from randvib_ros.core.analysis import evaluate_component
 from randvib_ros.core.psd import preset_psd
 from randvib_ros.io import fe_files, modal_file, models
@@ -201,7 +201,7 @@ def test_callers_that_know_their_psd_solve_up_to_its_cutoff(tmp_path):
     settings = settings_from_parameters({'model': source, 'psd': 'gevs-qual'})
     assert settings.model.mode_count == 24
     assert settings_from_parameters({'model': source}).model.mode_count == 12
-    model, _ = cli._model_and_psd(argparse.Namespace(model=source, psd='gevs-qual',
+    model, _ = command_line._model_and_psd(argparse.Namespace(model=source, psd='gevs-qual',
                                                      psd_unit='g2'))
     assert model.mode_count == 24
     # where no modes are computed the caller's PSD changes nothing: the same model, not a reload

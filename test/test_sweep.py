@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
-from randvib_ros.core.analysis import RandvibWarning, evaluate_component, resolve_placement
-from randvib_ros.core.errors import InputError
+from randvib_ros.core.analysis import evaluate_component
+from randvib_ros.core.errors import InputError, RandvibWarning
+from randvib_ros.core.placement import resolve_placement
 from randvib_ros.core.psd import preset_psd
 from randvib_ros.core.sweep import (
     SweepCancelled,

@@ -17,12 +17,7 @@ import numpy as np
 from randvib_ros import __version__
 from randvib_ros.commands.common import Parser, parse_float_list
 from randvib_ros.commands.progress import QUIET_HELP, ProgressBar
-from randvib_ros.core.analysis import (
-    DEFAULT_DURATION_S,
-    evaluate_component,
-    resolve_placement,
-)
-from randvib_ros.core.coupled import METHODS, method_list
+from randvib_ros.core.analysis import DEFAULT_DURATION_S, evaluate_component
 from randvib_ros.core.damping import DEFAULT_DAMPING_RATIO, Damping
 from randvib_ros.core.design import (
     TEST_SPEC_MAX_BREAKPOINTS,
@@ -41,7 +36,9 @@ from randvib_ros.core.errors import (
     RandvibWarning,
     require,
 )
+from randvib_ros.core.methods import METHODS, method_list
 from randvib_ros.core.modal import parse_mode_spec
+from randvib_ros.core.placement import resolve_placement
 from randvib_ros.core.psd import psd_from_g2
 from randvib_ros.core.sweep import sweep_component
 from randvib_ros.core.units import DIRECTIONS, STANDARD_GRAVITY
@@ -412,7 +409,7 @@ def run_evaluate(args) -> int:
     case = load.case
     inputs = _inputs(args, model, psd, case.placement, component={
         **_masses_of(case.component_mass, case.mass_ratio),
-        'hard_mounted_frequency_hz': case.hard_mounted_frequency_hz})
+        'hard_mounted_frequency_hz': case.fc_hz})
     data = {'inputs': inputs, **load_to_dict(load)}
     derived = None
     if args.test_spec:

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 from randvib_ros.commands.common import run_later, tool_parser
 from randvib_ros.commands.progress import QUIET_HELP
-from randvib_ros.core.coupled import method_list
 from randvib_ros.core.errors import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_TERMINATED
+from randvib_ros.core.methods import method_list
 from randvib_ros.core.units import DIRECTIONS
 from randvib_ros.io.output_files import PLOT_SUFFIXES, OutputPath
 from randvib_ros.messages.names import DEFAULT_TARGET

@@ -60,8 +60,9 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.service_introspection import ServiceIntrospectionState
 
-from randvib_ros.core.analysis import evaluate_component, warm_up
+from randvib_ros.core.analysis import evaluate_component
 from randvib_ros.core.errors import RandvibError, RandvibWarning, show
+from randvib_ros.core.warm_up import warm_up
 from randvib_ros.messages.convert import (
     request_to_kwargs,
     response_from_error,
