@@ -30,7 +30,7 @@ import numpy as np
 
 from randvib_ros.core.analysis import evaluate_component
 from randvib_ros.core.damping import Damping
-from randvib_ros.core.modal import solve_modes
+from randvib_ros.core.extraction import extract_modes
 from randvib_ros.core.placement import resolve_placement
 from randvib_ros.core.psd import preset_psd
 from randvib_ros.core.reference import direct_response
@@ -113,7 +113,7 @@ def scaling(report: dict, budget: float) -> None:
     rows = []
     print('problem size: modes, points, method -> seconds, peak traced MiB')
     for bays, label in ((2, 8), (6, 24), (25, 100), (100, 400)):
-        model = solve_modes(assemble_truss(cantilever_truss(bays)))
+        model = extract_modes(assemble_truss(cantilever_truss(bays))).model
         tip = int(model.dof_node_ids.max() - bays)                  # bottom-chord tip node
         for method in ('modal', 'receptance'):
             where = resolve_placement(model, psd, node_id=tip, direction='y', method=method)

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from randvib_ros.core.errors import InputError, ModelError
-from randvib_ros.core.modal import parse_mode_spec, select_modes, solve_modes
+from randvib_ros.core.extraction import extract_modes
+from randvib_ros.core.modal import parse_mode_spec, select_modes
 from randvib_ros.core.truss import Truss, assemble_truss, paper_truss
 from randvib_ros.validation import CASE_A_MODE_3, CASES, TABLE_1
 
@@ -67,7 +68,7 @@ def test_rigid_translation_is_stress_free(truss_fe):
 
 
 def test_consistent_mass_moves_mode_2():
-    consistent = solve_modes(assemble_truss(paper_truss(), lumped_mass=False))
+    consistent = extract_modes(assemble_truss(paper_truss(), lumped_mass=False)).model
     assert consistent.frequencies_hz[1] == pytest.approx(96.7, abs=0.1)
 
 
@@ -78,7 +79,7 @@ def test_spatial_truss_tripod():
     fixed = np.array([[True] * 3] * 3 + [[False] * 3])
     tripod = Truss(np.arange(1, 5), coordinates, members, np.full(3, 1e-4), np.full(3, 2e11),
                    np.full(3, 7800.0), fixed)
-    model = solve_modes(assemble_truss(tripod))
+    model = extract_modes(assemble_truss(tripod)).model
     assert model.mode_count == 3 and model.axes == (0, 1, 2)
     # The apex carries half of each bar's mass: the modes carry all of it in each axis.
     apex_mass = 7800 * 1e-4 * tripod.member_lengths().sum() / 2
@@ -141,4 +142,4 @@ def test_unrestrained_structure_is_refused():
                   free_truss.area, free_truss.youngs_modulus, free_truss.density,
                   np.zeros_like(free_truss.fixed))
     with pytest.raises(ModelError, match='grounded DOF'):
-        solve_modes(assemble_truss(loose))
+        extract_modes(assemble_truss(loose))

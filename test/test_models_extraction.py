@@ -1,9 +1,11 @@
-"""Modal extraction: dense = solve_modes, sparse = dense, cutoffs, completeness, 6-DOF nodes."""
+"""Modal extraction: dense = a direct eigen-solution, sparse = dense, cutoffs, completeness,
+6-DOF nodes."""
 
 import warnings
 
 import numpy as np
 import pytest
+import scipy.linalg
 import scipy.sparse as sp
 
 from randvib_ros.core.errors import ModelError
@@ -14,7 +16,6 @@ from randvib_ros.core.extraction import (
     extract_modes,
 )
 from randvib_ros.core.lattice import boom_dimensions, lattice_truss, panel_dimensions
-from randvib_ros.core.modal import solve_modes
 from randvib_ros.core.truss import FeModel, assemble_truss, paper_truss
 
 
@@ -34,13 +35,25 @@ def _quiet(*args, **kwargs):
         return extract_modes(*args, **kwargs)
 
 
-def test_dense_extraction_reproduces_solve_modes_exactly(truss_fe):
-    reference = solve_modes(truss_fe)
+def test_dense_extraction_matches_a_direct_eigen_solution(truss_fe):
+    """The modes, signs, participation and rigid-body mass, computed here from the matrices."""
+    free = ~truss_fe.grounded
+    stiffness, mass = truss_fe.stiffness.toarray(), truss_fe.mass.toarray()
+    eigenvalues, shapes = scipy.linalg.eigh(stiffness[np.ix_(free, free)],
+                                            mass[np.ix_(free, free)])
+    shapes *= np.sign(shapes[np.argmax(np.abs(shapes), axis=0), np.arange(len(eigenvalues))])
+    rigid = (truss_fe.dof_axes[:, None] == np.arange(3)).astype(float)
     result = extract_modes(truss_fe)
     assert result.method == 'dense eigh' and result.complete_to_cutoff
-    for field in ('frequencies_hz', 'shapes', 'dof_node_ids', 'dof_axes', 'participation',
-                  'rigid_body_mass'):
-        np.testing.assert_array_equal(getattr(result.model, field), getattr(reference, field))
+    model = result.model
+    np.testing.assert_allclose(model.frequencies_hz, np.sqrt(eigenvalues) / (2 * np.pi),
+                               rtol=1e-12)
+    np.testing.assert_allclose(model.shapes, shapes, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(model.participation, shapes.T @ (mass[free] @ rigid),
+                               rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(model.rigid_body_mass, np.diag(rigid.T @ mass @ rigid),
+                               rtol=1e-12)
+    np.testing.assert_array_equal(model.dof_node_ids, truss_fe.dof_node_ids[free])
 
 
 def test_all_modes_capture_exactly_the_reachable_mass(truss_fe):
@@ -140,7 +153,7 @@ def test_six_dof_nodes_keep_translation_rows_only(lattice_fe, inertia):
 
 
 def test_completeness_of_a_loaded_model(truss_fe):
-    model = solve_modes(truss_fe)
+    model = extract_modes(truss_fe).model
     report = completeness_of(model)
     assert report.fraction[0] == pytest.approx(66.9 / 71.5, abs=1e-3)
     assert 'x 93.6 %' in report.summary()

@@ -25,7 +25,7 @@ from scipy.sparse import csgraph
 import scipy.sparse.linalg as spla
 
 from randvib_ros.core.errors import ModelError, RandvibWarning
-from randvib_ros.core.modal import ModalModel
+from randvib_ros.core.modal import ModalModel, base_participation
 from randvib_ros.core.truss import FeModel
 from randvib_ros.core.units import DIRECTIONS
 
@@ -335,8 +335,7 @@ def extract_modes(fe: FeModel, max_frequency_hz: float = math.inf,
 
     axes = np.asarray(fe.dof_axes)
     rigid = (axes[:, None] == np.arange(3)).astype(float)              # (n_dof, 3)
-    participation = shapes.T @ (mass[free] @ rigid)      # Phi^T (M_ii Phi_ir + M_ir Phi_rr)
-    rigid_body_mass = np.einsum('ia,ia->a', rigid, mass @ rigid)
+    participation, rigid_body_mass = base_participation(shapes, mass, rigid, free)
     rows = axes[free] < 3
     if output_nodes is not None:
         wanted = np.asarray(list(output_nodes), dtype=np.int64)

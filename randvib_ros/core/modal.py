@@ -7,10 +7,8 @@ from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
-import scipy.linalg
 
 from randvib_ros.core.errors import InputError, ModelError, show
-from randvib_ros.core.truss import FeModel
 from randvib_ros.core.units import DIRECTIONS
 
 AUTO_SELECTION_FRACTION = 0.01
@@ -135,64 +133,34 @@ class ModalModel:
         return int(match[0])
 
 
-def solve_modes(fe: FeModel, source: str = '') -> ModalModel:
+def base_participation(shapes: np.ndarray, mass, rigid: np.ndarray,
+                       rows=None) -> tuple[np.ndarray, np.ndarray]:
     """
-    Fixed-base modes of an FE model by a dense generalised eigen-solution.
+    Participation factors and rigid-body masses of modes for a base translation.
 
     Parameters
     ----------
-    fe : FeModel
-        Stiffness [N/m] and mass [kg] with the grounded DOFs marked.
-    source : str
-        Origin recorded in the result.
+    shapes : (n_rows, N) ndarray
+        Mass-normalised mode shapes at the DOFs `rows` of the mass matrix.
+    mass : (n, n) ndarray or sparse matrix
+        Mass matrix of every DOF, grounded ones included [kg].
+    rigid : (n, 3) ndarray
+        Each DOF's motion for a unit rigid translation of the base along x, y, z [-].
+    rows : index, optional
+        The DOFs the shapes are given at (default all).
 
     Returns
     -------
-    ModalModel
-        All modes of the internal DOFs, mass-normalised, each signed so that its largest
-        component is positive.
-
-    Notes
-    -----
-    With the DOFs split into internal i and grounded r (Eqs. 8-11), the modes solve
-    (K_ii - Lambda M_ii) Phi = 0 with Phi^T M_ii Phi = I, and the participation factors
-    for base translation are l = Phi^T (M_ii Phi_ir + M_ir Phi_rr), where Phi_ir and
-    Phi_rr hold ones where a DOF's axis is the translation's axis.
+    participation : (N, 3) ndarray
+        l_d = Phi^T M r_d [kg^1/2]: with the DOFs split into internal i and grounded r
+        (the paper's Eqs. 8-11), Phi^T (M_ii Phi_ir + M_ir Phi_rr) e_d.
+    rigid_body_mass : (3,) ndarray
+        m_d = r_d^T M r_d [kg].
 
     """
-    free = ~fe.grounded
-    if not free.any():
-        raise ModelError('model must have at least one free DOF, got none')
-    if not fe.grounded.any():
-        raise ModelError('model must have at least one grounded DOF, got none')
-    stiffness = fe.stiffness.toarray()
-    mass = fe.mass.toarray()
-    k_ii = stiffness[np.ix_(free, free)]
-    m_ii = mass[np.ix_(free, free)]
-    try:
-        eigenvalues, shapes = scipy.linalg.eigh(k_ii, m_ii)
-    except np.linalg.LinAlgError as exc:
-        raise ModelError('mass matrix of the free DOFs must be positive definite, '
-                         f'got {exc}') from exc
-    if eigenvalues[0] <= 0:
-        raise ModelError('stiffness of the free DOFs must be positive definite (the structure '
-                         f'must be restrained), got eigenvalue {eigenvalues[0]:.3g}')
-    signs = np.sign(shapes[np.argmax(np.abs(shapes), axis=0), np.arange(shapes.shape[1])])
-    shapes = shapes * signs
-
-    rigid = (fe.dof_axes[:, None] == np.arange(3)).astype(float)       # (n_dof, 3)
-    participation = shapes.T @ (mass[free] @ rigid)      # Phi^T (M_ii Phi_ir + M_ir Phi_rr)
-    rigid_body_mass = np.einsum('ia,ij,ja->a', rigid, mass, rigid)
-    return ModalModel(
-        frequencies_hz=np.sqrt(eigenvalues) / (2 * np.pi),
-        shapes=shapes,
-        dof_node_ids=fe.dof_node_ids[free],
-        dof_axes=fe.dof_axes[free],
-        participation=participation,
-        rigid_body_mass=rigid_body_mass,
-        name=fe.name,
-        source=source,
-    )
+    mass_rigid = mass @ rigid
+    at_rows = mass_rigid if rows is None else mass_rigid[rows]
+    return shapes.T @ at_rows, np.einsum('ia,ia->a', rigid, mass_rigid)
 
 
 def check_modal_model(model: ModalModel) -> None:

@@ -8,7 +8,7 @@ import numpy as np
 
 from randvib_ros.core.analysis import evaluate_component
 from randvib_ros.core.errors import RandvibWarning
-from randvib_ros.core.modal import solve_modes
+from randvib_ros.core.extraction import extract_modes
 from randvib_ros.core.placement import PlacementCache
 from randvib_ros.core.psd import PsdSpec
 from randvib_ros.core.sweep import sweep_component
@@ -25,7 +25,7 @@ def warm_up() -> None:
     calls it after installing, since compiling everything takes tens of seconds, once per
     installation, and loading it from the cache about half a second.
     """
-    model = solve_modes(assemble_truss(paper_truss()), 'warm-up')
+    model = extract_modes(assemble_truss(paper_truss()), source='warm-up').model
     component = dict(node_id=8, direction='x', mass_ratio=1e-3)
     flat = PsdSpec(np.array([1.0, 500.0]), np.ones(2))
     sloped = PsdSpec(np.array([1.0, 20.0, 500.0]), np.array([1.0, 2.0, 2.0]))

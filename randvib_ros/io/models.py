@@ -40,7 +40,7 @@ from randvib_ros.core.extraction import (
     extract_modes,
     warn_if_incomplete,
 )
-from randvib_ros.core.modal import ModalModel, check_modal_model, solve_modes
+from randvib_ros.core.modal import ModalModel, check_modal_model
 from randvib_ros.core.psd import preset_psd
 from randvib_ros.core.truss import FeModel, assemble_truss, paper_truss
 from randvib_ros.io import fe_files, input_files, modal_file, op2
@@ -142,7 +142,7 @@ def _load_model(source: str, stamp: tuple, default_cutoff_hz: float,
     if source.startswith(BUILTIN_PREFIX):
         if default_cutoff_hz != DEFAULT_CUTOFF_HZ:         # unused: one model whatever the PSD
             return load_model(source, **options)
-        return solve_modes(load_fe_model(source), source=source)
+        return extract_modes(load_fe_model(source), source=source).model
     path, parsed = split_source(source)
     if default_cutoff_hz != DEFAULT_CUTOFF_HZ and not fe_files.is_fe_source(path):
         return load_model(source, **options)

@@ -33,7 +33,12 @@ import numpy as np
 import scipy.sparse as sp
 
 from randvib_ros.core.errors import ModelError
-from randvib_ros.core.modal import ModalModel, check_mass_normalised, check_modal_model
+from randvib_ros.core.modal import (
+    ModalModel,
+    base_participation,
+    check_mass_normalised,
+    check_modal_model,
+)
 from randvib_ros.io import input_files
 from randvib_ros.io.unit_systems import UnitSystem, mass_unit_system, parse_unit_system
 
@@ -591,10 +596,8 @@ def op2_modal_model(path, *, units: str | None = None, mass_unit: str | None = N
             raise ModelError(f'mass matrix must be {gset.shape[0]} x {gset.shape[0]} (the '
                              f'g-set of the eigenvectors: 6 per grid, 1 per scalar point), '
                              f'got {mass_matrix.shape[0]} x {mass_matrix.shape[1]} for {name}')
-        rigid = _gset_rigid(modes)
-        m_r = mass_matrix @ rigid
-        participation = gset.T @ m_r
-        rigid_body_mass = np.einsum('ia,ia->a', rigid, m_r)
+        participation, rigid_body_mass = base_participation(gset, mass_matrix,
+                                                            _gset_rigid(modes))
         method = 'mass matrix (phi^T M r)'
     else:
         raise ModelError(f'participation factors need MEFFMASS output (MPFACS, RBMASSS) or '
