@@ -12,6 +12,11 @@ DEFAULT_DAMPING_RATIO = 0.05
 """The paper's (and ECSS's) default viscous damping ratio [-]: Q = 10."""
 
 
+def quality_factor(zeta):
+    """Q = 1 / (2 zeta) [-] of damping ratios `zeta` [-] (float or array)."""
+    return 1.0 / (2.0 * zeta)
+
+
 @dataclass(frozen=True)
 class Damping:
     """
@@ -66,7 +71,7 @@ class Damping:
 
     def quality_factor(self, freq_hz: float) -> float:
         """Q = 1 / (2 zeta) [-] at `freq_hz` [Hz]."""
-        return float(1.0 / (2.0 * self.at(freq_hz)))
+        return float(quality_factor(self.at(freq_hz)))
 
 
 def as_damping(value) -> Damping:

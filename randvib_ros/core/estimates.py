@@ -8,6 +8,7 @@ import math
 import numpy as np
 import scipy.optimize
 
+from randvib_ros.core.damping import quality_factor
 from randvib_ros.core.errors import InputError, show
 from randvib_ros.core.spectral import integrate_adaptive
 
@@ -144,7 +145,7 @@ def light_component_asymptote(frequency_hz: float, mount_shape: float, participa
                          f'got {show(frequency_hz)} Hz')
     effective_mass = participation**2
     mount_rms = abs(mount_shape) * np.sqrt(effective_mass) * miles_rms(
-        frequency_hz, psd_level, 1 / (2 * zeta))
+        frequency_hz, psd_level, quality_factor(zeta))
     return LightComponentAsymptote(mode_number, float(mount_shape), float(effective_mass),
                                    float(mount_rms), tuned_amplification(zeta)[0])
 

@@ -19,7 +19,7 @@ import scipy.linalg
 
 from randvib_ros.core.damping import Damping
 from randvib_ros.core.psd import PsdSpec
-from randvib_ros.core.spectral import integrate_adaptive
+from randvib_ros.core.spectral import RESONANCE_MARKS, integrate_adaptive
 from randvib_ros.core.truss import FeModel
 
 
@@ -30,8 +30,19 @@ class DirectResponse:
 
     Attributes
     ----------
+    stiffness, mass, damping : (n, n) float
+        Stiffness [N/m], mass [kg] and damping [N s/m] matrices of the free DOFs of the
+        structure, then the component's DOF (last).
+    load : (n,) float
+        Inertia load per unit base acceleration, M_eff [kg].
+    rigid : (n,) float
+        Each DOF's motion for a unit base motion along the excitation [-].
+    mount, component : int
+        Rows of the mounting DOF and of the component.
     frequencies_hz : (n,) float
         Natural frequencies of the complete fixed-base model [Hz].
+    damping_ratios : (n,) float
+        Damping ratio at each of those frequencies [-], where resonance peaks are resolved.
 
     """
 
@@ -43,6 +54,7 @@ class DirectResponse:
     mount: int
     component: int
     frequencies_hz: np.ndarray
+    damping_ratios: np.ndarray
 
     def accelerations(self, freq_hz) -> tuple[np.ndarray, np.ndarray]:
         """Absolute accelerations (component, mount) per unit base acceleration, (n_f,) complex."""
@@ -59,7 +71,7 @@ class DirectResponse:
     def mean_squares(self, psd: PsdSpec, rtol: float = 1e-9) -> tuple[float, float]:
         """Mean squares (component, mount) over the PSD band [(m/s^2)^2], adaptive quadrature."""
         f_lo, f_hi = psd.band_hz
-        widths = np.array([-8.0, -2.0, -0.5, 0.0, 0.5, 2.0, 8.0]) * 0.05
+        widths = self.damping_ratios[:, None] * RESONANCE_MARKS
         marks = (self.frequencies_hz[:, None] * (1 + widths)).ravel()
         edges = np.unique(np.r_[psd.freq_hz, marks[(marks > f_lo) & (marks < f_hi)]])
         results = []
@@ -140,7 +152,8 @@ def direct_response(fe: FeModel, mount_dof: int, component_mass: float,
         raise ValueError(f"damping_model must be 'coupled' or 'separate', got {damping_model!r}")
     return DirectResponse(stiffness=stiffness, mass=mass, damping=dashpots,
                           load=load, rigid=rigid, mount=mount, component=comp,
-                          frequencies_hz=omega / (2 * np.pi))
+                          frequencies_hz=omega / (2 * np.pi),
+                          damping_ratios=np.asarray(damping.at(omega / (2 * np.pi)), float))
 
 
 def _modal_damping(shapes: np.ndarray, omega: np.ndarray, damping: Damping) -> np.ndarray:

@@ -449,7 +449,7 @@ def spectral_moments(transfer: ModalTransfer, psd: PsdSpec,
 MAX_PANELS = 100000
 """Most panels one row's quadrature refines on a segment, which bounds its time [-]."""
 
-_RESONANCE_MARKS = np.array([-8.0, -2.0, -0.5, 0.0, 0.5, 2.0, 8.0])
+RESONANCE_MARKS = np.array([-8.0, -2.0, -0.5, 0.0, 0.5, 2.0, 8.0])
 """First panel edges around each resonance, in half-power half-widths zeta f_j [-]."""
 
 _ROUNDING = 64 * float(np.finfo(float).eps)
@@ -467,7 +467,7 @@ def quadrature_rows(constant, numerators, fj, zeta, f_lo, f_hi, level, exponent,
 
     S(f) = level (f / f_lo)^exponent on [f_lo, f_hi] [Hz]; rows as `_evaluate_parts`;
     orders (n_orders,) int. Each row starts from panels with edges at and around every
-    resonance (`_RESONANCE_MARKS`); a panel is integrated by 10-point Gauss-Legendre whole
+    resonance (`RESONANCE_MARKS`); a panel is integrated by 10-point Gauss-Legendre whole
     and in two halves, and bisected (depth first) until the two differ by at most its share
     of `rtol` of the row's first estimate, or by what rounding can resolve; the halves' sum is
     kept, so the error is well below the tolerance. No power law times a rational function
@@ -478,7 +478,7 @@ def quadrature_rows(constant, numerators, fj, zeta, f_lo, f_hi, level, exponent,
     n_orders = len(orders)
     shared = fj.shape[0] == 1
     out = np.zeros((n_orders, rows))
-    marks = len(_RESONANCE_MARKS)
+    marks = len(RESONANCE_MARKS)
     edges = np.empty(2 + modes * marks)
     capacity = len(edges) + _STACK_DEPTH
     stack_lo, stack_hi = np.empty(capacity), np.empty(capacity)
@@ -491,7 +491,7 @@ def quadrature_rows(constant, numerators, fj, zeta, f_lo, f_hi, level, exponent,
         edges[0], edges[1] = f_lo, f_hi
         for k in range(modes):
             for m in range(marks):
-                mark = fj[q, k] * (1.0 + zeta[q, k] * _RESONANCE_MARKS[m])
+                mark = fj[q, k] * (1.0 + zeta[q, k] * RESONANCE_MARKS[m])
                 edges[2 + k * marks + m] = min(max(mark, f_lo), f_hi)
         ordered = np.sort(edges)
         count = 0

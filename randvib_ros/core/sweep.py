@@ -21,6 +21,7 @@ import warnings
 import numpy as np
 
 from randvib_ros.core.coupled import bare_transfer
+from randvib_ros.core.damping import quality_factor
 from randvib_ros.core.errors import InputError, RandvibError, RandvibWarning, require
 from randvib_ros.core.estimates import miles_rms
 from randvib_ros.core.methods import method_named
@@ -171,7 +172,7 @@ def miles_sigmas(placement: Placement, psd: PsdSpec, fc_hz) -> np.ndarray:
     fc = np.atleast_1d(np.asarray(fc_hz, float))
     bare = bare_transfer(*placement.structure, placement.damping)
     s_yc = bare.power(fc).sum(axis=0) * psd(fc)
-    q = 1.0 / (2.0 * placement.damping.at(fc))
+    q = quality_factor(placement.damping.at(fc))
     return np.array([miles_rms(f, s, qf) for f, s, qf in zip(fc, s_yc, q)])
 
 

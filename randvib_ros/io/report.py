@@ -6,7 +6,7 @@ import numpy as np
 
 from randvib_ros import __version__
 from randvib_ros.core.analysis import ComponentLoad
-from randvib_ros.core.damping import Damping
+from randvib_ros.core.damping import Damping, quality_factor
 from randvib_ros.core.design import (
     TEST_SPEC_MAX_BREAKPOINTS,
     DerivedSpec,
@@ -146,7 +146,7 @@ def _numbers(values: list[float], most: int = 8) -> str:
 def damping_text(damping: dict) -> str:
     """'0.05 on every mode (Q = 10)' or the table 'F Hz: Z, ...' [Hz, -]."""
     if 'frequency_hz' not in damping:
-        return f'{damping["ratio"]:g} on every mode (Q = {0.5 / damping["ratio"]:.4g})'
+        return f'{damping["ratio"]:g} on every mode (Q = {quality_factor(damping["ratio"]):.4g})'
     table = ', '.join(f'{f:g} Hz: {z:g}' for f, z in zip(damping['frequency_hz'],
                                                          damping['ratio']))
     return f'table {table} (linear in frequency, held beyond its ends)'
