@@ -81,7 +81,8 @@ def time_psd(repeats: int) -> dict:
     """Median evaluation time [s] per PSD and its ratio to the 'paper' PSD."""
     from randvib_ros.core.analysis import evaluate_component
     from randvib_ros.core.errors import RandvibError, RandvibWarning
-    from randvib_ros.core.placement import PlacementCache
+    from randvib_ros.core.placement import PlacementCache, PlacementSpec
+    from randvib_ros.core.requests import ComponentSpec
     from randvib_ros.io.models import load_model
     from randvib_ros.io.psd_files import resolve_psd
 
@@ -105,8 +106,8 @@ def time_psd(repeats: int) -> dict:
             warnings.simplefilter('ignore', RandvibWarning)
             for k in range(repeats if len(psd.freq_hz) < 10_000 else 2):
                 started = time.perf_counter()
-                evaluate_component(model, psd, placements=cache, node_id=8, direction='x',
-                                   hard_mounted_frequency_hz=144.4 + 0.1 * k, mass_ratio=0.01)
+                evaluate_component(model, psd, PlacementSpec(node_id=8, direction='x'),
+                                   ComponentSpec(fc_hz=144.4 + 0.1 * k, mu=0.01), placements=cache)
                 times.append(time.perf_counter() - started)
         out[label] = {'median_s': statistics.median(times), 'breakpoints': len(psd.freq_hz)}
     base = out['paper']['median_s']

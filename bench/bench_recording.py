@@ -79,6 +79,8 @@ def recorder_cost(modes: list[str], calls: int, folder: str) -> dict:
     from randvib_interfaces.srv import EvaluateComponent
 
     from randvib_ros.core.analysis import evaluate_component
+    from randvib_ros.core.placement import PlacementSpec
+    from randvib_ros.core.requests import ComponentSpec
     from randvib_ros.io.models import load_model
     from randvib_ros.io.psd_files import resolve_psd
     from randvib_ros.messages.convert import response_from_load
@@ -91,8 +93,8 @@ def recorder_cost(modes: list[str], calls: int, folder: str) -> dict:
         warnings.simplefilter('ignore')
         for fc in fc_values(calls):
             started = time.perf_counter()
-            load = evaluate_component(model, psd, node_id=8, direction='x',
-                                      hard_mounted_frequency_hz=fc, mass_ratio=0.001)
+            load = evaluate_component(model, psd, PlacementSpec(node_id=8, direction='x'),
+                                      ComponentSpec(fc_hz=fc, mu=0.001))
             computed.append(time.perf_counter() - started)
             requests.append((EvaluateComponent.Request(hard_mounted_frequency=fc, **REQUEST),
                              response_from_load(load)))

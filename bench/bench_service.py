@@ -35,6 +35,8 @@ import subprocess
 import sys
 import time
 
+from specs import specs
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SERVICE = '/randvib/evaluate_component'
 TRIGGER = '/bench/trigger'
@@ -265,8 +267,8 @@ def core_rate(requests: int) -> dict:
             if k >= requests:
                 time.sleep(IDLE_S)                     # the CPU idles, as between requests
             start = time.perf_counter()
-            response_from_load(evaluate_component(model, psd, placements=placements,
-                                                  hard_mounted_frequency_hz=fc, **REQUEST))
+            response_from_load(evaluate_component(model, psd, *specs(fc_hz=fc, **REQUEST),
+                                                  placements=placements))
             (times if k < requests else after_idle).append(time.perf_counter() - start)
     return {'core_p50_ms': 1e3 * percentile(times, 50),
             'core_after_idle_p50_ms': 1e3 * percentile(after_idle, 50),

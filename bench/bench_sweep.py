@@ -31,9 +31,10 @@ import numpy as np
 from randvib_ros.core.analysis import evaluate_component
 from randvib_ros.core.damping import Damping
 from randvib_ros.core.extraction import extract_modes
-from randvib_ros.core.placement import resolve_placement
+from randvib_ros.core.placement import PlacementSpec, resolve_placement
 from randvib_ros.core.psd import preset_psd
 from randvib_ros.core.reference import direct_response
+from randvib_ros.core.requests import ComponentSpec
 from randvib_ros.core.sweep import component_mean_squares
 from randvib_ros.core.truss import assemble_truss, cantilever_truss
 from randvib_ros.io.models import load_fe_model, load_model
@@ -67,8 +68,8 @@ def headline(report: dict) -> None:
     subset = np.linspace(0, n - 1, 50).astype(int)
 
     def singles():
-        return [evaluate_component(model, psd, node_id=8, direction='x', mass_ratio=m,
-                                   hard_mounted_frequency_hz=f).sigma
+        return [evaluate_component(model, psd, PlacementSpec(node_id=8, direction='x'),
+                                   ComponentSpec(mu=m, fc_hz=f)).sigma
                 for m, f in zip(masses[subset] / model.total_mass, fcs[subset])]
 
     singles()                      # warm up: the compiled kernel loads on first use
@@ -84,7 +85,8 @@ def headline(report: dict) -> None:
     _, t_direct = timed(directs)
     rates = {'single': len(subset) / t_single, 'direct_frf': len(direct_subset) / t_direct}
     for method in ('modal', 'receptance'):
-        where = resolve_placement(model, psd, node_id=8, direction='x', method=method)
+        where = resolve_placement(model, psd, PlacementSpec(node_id=8, direction='x',
+                                                            method=method))
         component_mean_squares(where, psd, masses[:10], fcs[:10])          # warm up
         ms, t = timed(component_mean_squares, where, psd, masses, fcs)
         rates[method] = n / t
@@ -116,7 +118,8 @@ def scaling(report: dict, budget: float) -> None:
         model = extract_modes(assemble_truss(cantilever_truss(bays))).model
         tip = int(model.dof_node_ids.max() - bays)                  # bottom-chord tip node
         for method in ('modal', 'receptance'):
-            where = resolve_placement(model, psd, node_id=tip, direction='y', method=method)
+            where = resolve_placement(model, psd, PlacementSpec(node_id=tip, direction='y',
+                                                                method=method))
             for points in (1_000, 10_000, 100_000, 1_000_000):
                 rng = np.random.default_rng(points)
                 masses = rng.uniform(1e-4, 0.1, points) * model.total_mass

@@ -10,6 +10,7 @@ use modes 1-5, and case B at 191.6 Hz, mu = 0.01 is a misprint (11.60 / 11.62 g)
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 TABLE_1 = (
@@ -98,17 +99,18 @@ def table_1_rows(model) -> list[dict]:
 def table_3_4_rows(model, psd) -> list[dict]:
     """Tables 3 and 4: 'paper' method (paper's modes) and 'modal' method (all modes)."""
     from randvib_ros.core.analysis import evaluate_component
+    from randvib_ros.core.placement import PlacementSpec
+    from randvib_ros.core.requests import ComponentSpec
     from randvib_ros.core.units import accel_to_g
 
     rows = []
     for name, fc, mu, nastran, present in TABLES_3_4:
         case = CASES[name]
-        request = dict(node_id=case.node_id, direction=case.direction,
-                       excitation=case.excitation, hard_mounted_frequency_hz=fc,
-                       mass_ratio=mu)
-        paper = accel_to_g(evaluate_component(model, psd, modes=case.modes, method='paper',
-                                              **request).sigma)
-        modal = accel_to_g(evaluate_component(model, psd, **request).sigma)
+        placement = PlacementSpec(case.node_id, case.direction, case.excitation)
+        component = ComponentSpec(fc_hz=fc, mu=mu)
+        paper = accel_to_g(evaluate_component(model, psd, dataclasses.replace(
+            placement, modes=case.modes, method='paper'), component).sigma)
+        modal = accel_to_g(evaluate_component(model, psd, placement, component).sigma)
         misprint = (name, fc, mu) in MISPRINTED_ROWS
         ok = bool(misprint or (abs(paper / present - 1) <= PRESENT_TOLERANCE
                                and abs(modal / nastran - 1) <= NASTRAN_TOLERANCE))
@@ -125,7 +127,9 @@ def direct_frf_rows(source: str, psd) -> list[dict]:
     from randvib_ros.core.analysis import evaluate_component
     from randvib_ros.core.damping import Damping
     from randvib_ros.core.excitation import parse_axis, parse_excitation
+    from randvib_ros.core.placement import PlacementSpec
     from randvib_ros.core.reference import direct_response
+    from randvib_ros.core.requests import ComponentSpec
     from randvib_ros.core.units import accel_to_g
     from randvib_ros.io.models import load_fe_model, load_model
 
@@ -135,11 +139,11 @@ def direct_frf_rows(source: str, psd) -> list[dict]:
         axis = parse_axis(case.direction)
         dof = int(np.flatnonzero((fe.dof_node_ids == case.node_id) & (fe.dof_axes == axis))[0])
         for fc, mu in ((144.4, 0.01), (91.9, 0.001)):
-            request = dict(node_id=case.node_id, direction=case.direction,
-                           excitation=case.excitation, hard_mounted_frequency_hz=fc,
-                           mass_ratio=mu)
-            modal = evaluate_component(model, psd, **request).sigma
-            paper = evaluate_component(model, psd, method='paper', **request).sigma
+            placement = PlacementSpec(case.node_id, case.direction, case.excitation)
+            component = ComponentSpec(fc_hz=fc, mu=mu)
+            modal = evaluate_component(model, psd, placement, component).sigma
+            paper = evaluate_component(model, psd, dataclasses.replace(placement, method='paper'),
+                                       component).sigma
             reference = direct_response(fe, dof, mu * model.total_mass, fc,
                                         parse_excitation(case.excitation, axis, model.axes)[0],
                                         Damping.constant(0.05))

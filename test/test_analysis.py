@@ -5,6 +5,7 @@ import tracemalloc
 
 import numpy as np
 import pytest
+from specs import specs
 
 from randvib_ros.core.analysis import evaluate_component, resolve_case
 from randvib_ros.core.coupled import bare_transfer, flat_psd_response
@@ -14,13 +15,18 @@ from randvib_ros.core.estimates import expected_peak_factor, miles_rms
 from randvib_ros.core.methods import method_named
 from randvib_ros.core.methods.modal import CoupledModalMethod
 from randvib_ros.core.methods.receptance import ReceptanceMethod
-from randvib_ros.core.placement import PlacementCache, default_output_grid, placement_key
+from randvib_ros.core.placement import (
+    PlacementCache,
+    PlacementSpec,
+    default_output_grid,
+    placement_key,
+)
 from randvib_ros.core.psd import PsdSpec
 from randvib_ros.core.spectral import integrate_adaptive, spectral_moments
 from randvib_ros.core.units import accel_to_g
 from randvib_ros.io.psd_files import resolve_psd
 
-CASE_A = dict(node_id=8, direction='x', hard_mounted_frequency_hz=144.4, mass_ratio=0.001)
+CASE_A = dict(node_id=8, direction='x', fc_hz=144.4, mu=0.001)
 
 
 def transfers(case):
@@ -29,29 +35,29 @@ def transfers(case):
     return component, mount, bare_transfer(*case.placement.structure, case.damping)
 
 
-def evaluate(truss, psd, **changes):
-    return evaluate_component(truss, psd, **{**CASE_A, **changes})
+def evaluate(truss, psd, freq_hz=None, **changes):
+    return evaluate_component(truss, psd, *specs(**{**CASE_A, **changes}), freq_hz=freq_hz)
 
 
 @pytest.mark.parametrize('changes, message', [
-    (dict(mass_ratio=-0.01), r'mass_ratio must be in \(0, 1\] \[-\], got -0.01'),
-    (dict(mass_ratio=math.nan), r'mass_ratio must be in \(0, 1\] \[-\], got nan'),
-    (dict(mass_ratio=1.5), r'mass_ratio must be in \(0, 1\] \[-\], got 1.5'),
-    (dict(mass_ratio=math.inf), r'mass_ratio must be .* got inf'),
-    (dict(mass_ratio=None, component_mass=-2.0),
+    (dict(mu=-0.01), r'mu must be in \(0, 1\] \[-\], got -0.01'),
+    (dict(mu=math.nan), r'mu must be in \(0, 1\] \[-\], got nan'),
+    (dict(mu=1.5), r'mu must be in \(0, 1\] \[-\], got 1.5'),
+    (dict(mu=math.inf), r'mu must be .* got inf'),
+    (dict(mu=None, component_mass=-2.0),
      r'component_mass must be finite and positive \[kg\], got -2.0'),
-    (dict(mass_ratio=None, component_mass=math.nan), r'component_mass must be .* got nan'),
-    (dict(mass_ratio=None, component_mass=math.inf), r'component_mass must be .* got inf'),
-    (dict(mass_ratio=None, component_mass=100.0),
+    (dict(mu=None, component_mass=math.nan), r'component_mass must be .* got nan'),
+    (dict(mu=None, component_mass=math.inf), r'component_mass must be .* got inf'),
+    (dict(mu=None, component_mass=100.0),
      r'component_mass must be at most 1 x the structure mass \(71.51 kg\), got 100.0'),
-    (dict(mass_ratio=0.0), r'component_mass or mass_ratio must be given, exactly one of the '
-                           r'two greater than zero, got \{component_mass=None, mass_ratio=0.0\}'),
+    (dict(mu=0.0), r'component_mass or mu must be given, exactly one of the '
+                           r'two greater than zero, got \{component_mass=None, mu=0.0\}'),
     (dict(component_mass=1.0), r'exactly one of the two greater than zero'),
-    (dict(hard_mounted_frequency_hz=0.0),
-     r'hard_mounted_frequency must be finite and positive \[Hz\], got 0.0'),
-    (dict(hard_mounted_frequency_hz=-5.0), r'hard_mounted_frequency must be .* got -5.0'),
-    (dict(hard_mounted_frequency_hz=math.nan), r'hard_mounted_frequency must be .* got nan'),
-    (dict(hard_mounted_frequency_hz=math.inf), r'hard_mounted_frequency must be .* got inf'),
+    (dict(fc_hz=0.0),
+     r'fc_hz must be finite and positive \[Hz\], got 0.0'),
+    (dict(fc_hz=-5.0), r'fc_hz must be .* got -5.0'),
+    (dict(fc_hz=math.nan), r'fc_hz must be .* got nan'),
+    (dict(fc_hz=math.inf), r'fc_hz must be .* got inf'),
     (dict(node_id=42), r'node_id must be a free node of the model \(2-13\), got 42'),
     (dict(node_id=14), r'node_id must be a free node of the model \(2-13\), got 14'),
     (dict(direction='z'), r"direction must be one of the free axes of node 8 \(xy\), got 'z'"),
@@ -72,14 +78,14 @@ def test_bad_requests_name_field_rule_and_value(truss, paper_psd, changes, messa
 
 def test_errors_are_one_line_value_errors(truss, paper_psd):
     with pytest.raises(ValueError) as info:
-        evaluate(truss, paper_psd, mass_ratio=-1.0)
+        evaluate(truss, paper_psd, mu=-1.0)
     assert '\n' not in str(info.value)
 
 
 def test_fc_outside_band_warns_and_still_answers(truss, paper_psd):
-    with pytest.warns(RandvibWarning, match=r'hard_mounted_frequency 800 Hz lies outside the '
+    with pytest.warns(RandvibWarning, match=r'fc_hz 800 Hz lies outside the '
                                             r'PSD band 1-500 Hz'):
-        load = evaluate(truss, paper_psd, hard_mounted_frequency_hz=800.0)
+        load = evaluate(truss, paper_psd, fc_hz=800.0)
     assert load.miles_sigma == 0.0 and load.sigma > 0
     assert len(load.warnings) == 1
 
@@ -101,7 +107,7 @@ def test_default_grid_is_48_per_octave(paper_psd):
 
 def test_mass_and_ratio_give_the_same_answer(truss, paper_psd):
     by_ratio = evaluate(truss, paper_psd)
-    by_mass = evaluate(truss, paper_psd, mass_ratio=None, component_mass=0.001 * truss.total_mass)
+    by_mass = evaluate(truss, paper_psd, mu=None, component_mass=0.001 * truss.total_mass)
     assert by_mass.sigma == pytest.approx(by_ratio.sigma, rel=1e-14)
     assert by_mass.case.component_mass == pytest.approx(0.07151, abs=1e-5)
 
@@ -121,7 +127,7 @@ def test_sigma_is_the_integral_of_the_component_psd(truss, paper_psd):
 
 
 def test_eq26_interface_psd_dips_at_the_component_frequency(truss, paper_psd):
-    load = evaluate(truss, paper_psd, method='paper', mass_ratio=0.05)
+    load = evaluate(truss, paper_psd, method='paper', mu=0.05)
     k = np.argmin(np.abs(load.freq_hz - 144.4))
     assert load.interface_psd[k] < 0.2 * load.bare_psd[k]
 
@@ -198,11 +204,10 @@ def test_placement_cache_answers_as_a_fresh_evaluation(truss, paper_psd):
               'bare_psd', 'interface_psd', 'component_psd', 'input_psd', 'freq_hz']
     for round_ in range(2):                       # the second round hits and evicts entries
         for k, where in enumerate(PLACEMENTS):
-            component = dict(hard_mounted_frequency_hz=60.0 + 40 * k + round_,
-                             mass_ratio=0.002 * (k + 1))
-            cached = evaluate_component(truss, paper_psd, placements=cache, **where,
-                                        **component)
-            fresh = evaluate_component(truss, paper_psd, **where, **component)
+            component = dict(fc_hz=60.0 + 40 * k + round_, mu=0.002 * (k + 1))
+            cached = evaluate_component(truss, paper_psd, *specs(**where, **component),
+                                        placements=cache)
+            fresh = evaluate_component(truss, paper_psd, *specs(**where, **component))
             for name in fields:
                 np.testing.assert_array_equal(getattr(cached, name), getattr(fresh, name),
                                               err_msg=f'{name} at {where}')
@@ -220,8 +225,8 @@ def test_placement_cache_keys_on_the_parsed_placement(truss, paper_psd):
                  for z in (0.05, np.float64(0.05))]
     tracemalloc.start()
     try:
-        loads = [evaluate_component(truss, paper_psd, placements=cache, node_id=8,
-                                    hard_mounted_frequency_hz=144.4, mass_ratio=0.001, **where)
+        loads = [evaluate_component(truss, paper_psd, *specs(node_id=8, fc_hz=144.4, mu=0.001,
+                                                             **where), placements=cache)
                  for where in spellings]
         held = tracemalloc.get_traced_memory()[0]
     finally:
@@ -231,18 +236,18 @@ def test_placement_cache_keys_on_the_parsed_placement(truss, paper_psd):
     key = next(iter(cache._entries))
     assert not any(isinstance(part, str) and len(part) > 10 for part in key), key
     assert held < 2e6, held
-    assert placement_key(truss, node_id=8, direction='x', modes='all') != placement_key(
-        truss, node_id=8, direction='x', modes='1-24')         # 'all' is not a list
+    assert placement_key(truss, PlacementSpec(8, 'x', modes='all')) != placement_key(
+        truss, PlacementSpec(8, 'x', modes='1-24'))            # 'all' is not a list
 
 
 def test_placement_cache_arrays_are_read_only_and_tied_to_their_model(truss, paper_psd):
     cache = PlacementCache(truss, paper_psd)
-    load = evaluate_component(truss, paper_psd, placements=cache, **CASE_A)
+    load = evaluate_component(truss, paper_psd, *specs(**CASE_A), placements=cache)
     with pytest.raises(ValueError):
         load.bare_psd[0] = 0.0
     other_psd = resolve_psd('gevs-qual')
     with pytest.raises(InputError, match='placements must belong to the model and PSD'):
-        evaluate_component(truss, other_psd, placements=cache, **CASE_A)
+        evaluate_component(truss, other_psd, *specs(**CASE_A), placements=cache)
 
 
 @pytest.mark.parametrize('method', ['modal', 'paper'])
@@ -256,8 +261,7 @@ def test_flat_psd_shortcut_gives_the_transfers_answer_exactly(truss, method, whe
     grid = default_output_grid(psd)
     input_psd = psd(grid)
     for fc, mu in ((12.0, 1e-4), (144.4, 0.001), (333.0, 0.3), (650.0, 1.0)):
-        case, _ = resolve_case(truss, psd, hard_mounted_frequency_hz=fc, mass_ratio=mu,
-                               method=method, **where)
+        case, _ = resolve_case(truss, psd, *specs(fc_hz=fc, mu=mu, method=method, **where))
         shortcut = flat_psd_response(case.placement.coupled_system, case.damping,
                                      method == 'paper', case.component_mass, fc,
                                      psd.flat_segments, grid, input_psd)

@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 import pytest
+from specs import specs
 
 from randvib_ros import __version__
 
@@ -112,9 +113,9 @@ def _core(**kwargs):
     from randvib_ros.io.psd_files import resolve_psd
 
     psd = resolve_psd(kwargs.pop('psd', 'paper'))
-    load = evaluate_component(load_model('builtin:paper_truss'), psd, node_id=8,
-                              hard_mounted_frequency_hz=144.4, mass_ratio=0.001,
-                              **{'direction': 'x', **kwargs})
+    load = evaluate_component(load_model('builtin:paper_truss'), psd,
+                              *specs(node_id=8, fc_hz=144.4, mu=0.001,
+                                     **{'direction': 'x', **kwargs}))
     return load.sigma / 9.80665, load.modes_used
 
 

@@ -11,7 +11,7 @@ import yaml
 
 from randvib_ros.commands.main import build_parser, main
 from randvib_ros.core.methods import METHODS, method_list
-from randvib_ros.core.placement import resolve_placement
+from randvib_ros.core.placement import PlacementSpec, resolve_placement
 from randvib_ros.core.psd import parse_breakpoints
 from randvib_ros.io.modal_file import model_hash, write_modal_file
 from randvib_ros.io.models import DEFAULT_MODEL, load_model
@@ -60,7 +60,8 @@ def test_every_answer_states_its_inputs(capsys, command):
     else:
         assert (inputs['node_id'], inputs['direction']) == (8, 'x')
         where = resolve_placement(load_model(DEFAULT_MODEL), parse_breakpoints(
-            '20:0.01,2000:0.01'), node_id=8, direction='x', excitation='y', modes='auto')
+            '20:0.01,2000:0.01'), PlacementSpec(node_id=8, direction='x', excitation='y',
+                                                modes='auto'))
         assert inputs['modes']['used'] == where.selection.numbers
         assert data.get('modes_used', where.selection.numbers) == where.selection.numbers
     assert 'component_mass_kg' in inputs['component']
@@ -287,6 +288,9 @@ def test_method_lists_come_from_the_core():
     assert all(name in method.constraints for name in METHODS)
 
 
+MODAL_HASH = re.compile(r'sha256 [0-9a-f]{16}')
+
+
 def readme_examples():
     """Each `$ randvib ...` of the README's analysis examples with the output printed under it."""
     blocks, inside = [], None
@@ -314,4 +318,7 @@ def test_readme_examples_print_what_the_readme_shows(capsys, command, printed):
         tool, *_, count = pipe.split()
         assert pipe in (f'tail -n {count}', f'head {count}'), pipe
         lines = lines[int(count) - 1:] if tool == 'tail' else lines[:-int(count)]
-    assert lines == printed
+    # A model solved from FE data hashes its modal data, whose last bits depend on the
+    # machine's linear algebra: the digits are compared where the JSON is (above), not here.
+    assert [MODAL_HASH.sub('sha256 <hash>', line) for line in lines] == [
+        MODAL_HASH.sub('sha256 <hash>', line) for line in printed]

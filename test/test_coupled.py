@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from randvib_ros.core.coupled import component_transfer, solve_coupled
+from randvib_ros.core.coupled import CoupledSystem, component_transfer
 from randvib_ros.core.damping import Damping
 
 # Base -- k1 -- m1 -- k2 -- m2 (component): the structure is one DOF, m1 on k1.
@@ -20,7 +20,7 @@ def chain_as_modal():
 def test_coupled_frequencies_are_the_two_dof_roots():
     freq, phi, l_r, t = chain_as_modal()
     fc = np.sqrt(K2 / M2) / (2 * np.pi)
-    modes = solve_coupled(freq, phi, l_r, t, M2, fc)
+    modes = CoupledSystem.of(freq, phi, l_r, t).solve(M2, fc)
     # m1 m2 w^4 - (k1 m2 + k2 m1 + k2 m2) w^2 + k1 k2 = 0
     roots = np.roots([M1 * M2, -(K1 * M2 + K2 * M1 + K2 * M2), K1 * K2])
     expected = np.sort(np.sqrt(roots.real)) / (2 * np.pi)
@@ -37,10 +37,10 @@ def test_coupled_frequencies_are_the_two_dof_roots():
 def test_batched_solution_equals_one_by_one():
     freq, phi, l_r, t = chain_as_modal()
     masses, fcs = np.array([0.1, 0.8, 3.0]), np.array([50.0, 120.0, 400.0])
-    batch = solve_coupled(freq, phi, l_r, t, masses[:, None], fcs[None, :])
+    batch = CoupledSystem.of(freq, phi, l_r, t).solve(masses[:, None], fcs[None, :])
     assert batch.frequencies_hz.shape == (3, 3, 2)
     for i, j in np.ndindex(3, 3):
-        one = solve_coupled(freq, phi, l_r, t, masses[i], fcs[j])
+        one = CoupledSystem.of(freq, phi, l_r, t).solve(masses[i], fcs[j])
         np.testing.assert_allclose(batch.frequencies_hz[i, j], one.frequencies_hz, rtol=1e-14)
         np.testing.assert_allclose(np.abs(batch.participation[i, j]), np.abs(one.participation),
                                    rtol=1e-12)
@@ -50,7 +50,7 @@ def test_batched_solution_equals_one_by_one():
 def test_transfer_tends_to_the_undamped_two_dof_response(as_printed):
     freq, phi, l_r, t = chain_as_modal()
     fc = np.sqrt(K2 / M2) / (2 * np.pi)
-    modes = solve_coupled(freq, phi, l_r, t, M2, fc)
+    modes = CoupledSystem.of(freq, phi, l_r, t).solve(M2, fc)
     component, mount = component_transfer(modes, Damping.constant(1e-9), as_printed, fc)
     f = np.array([5.0, 60.0, 250.0, 900.0, 3000.0])            # away from the resonances
     w2 = (2 * np.pi * f) ** 2
@@ -64,7 +64,7 @@ def test_transfer_tends_to_the_undamped_two_dof_response(as_printed):
 def test_modal_component_acceleration_vanishes_at_high_frequency():
     # Absolute acceleration of a spring-mounted mass falls off: the constant terms cancel.
     freq, phi, l_r, t = chain_as_modal()
-    modes = solve_coupled(freq, phi, l_r, t, M2, 150.0)
+    modes = CoupledSystem.of(freq, phi, l_r, t).solve(M2, 150.0)
     component, _ = component_transfer(modes, Damping.constant(0.05), False, 150.0)
     h, _, _ = component.pole_residue()
     assert abs(h[0]) < 1e-12

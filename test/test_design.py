@@ -11,14 +11,16 @@ from randvib_ros.core.design import (
     tune_connection,
 )
 from randvib_ros.core.errors import InputError
+from randvib_ros.core.placement import PlacementSpec
+from randvib_ros.core.requests import ComponentSpec
 from randvib_ros.core.units import accel_to_g
 from randvib_ros.validation import CASE_A_MODE_3
 
 
 @pytest.fixture(scope='module')
 def case_a_curve(truss, paper_psd):
-    return mass_acceleration_curve(truss, paper_psd, mu=[1e-6, 1e-4, 1e-3, 1e-2, 0.1],
-                                   node_id=8, direction='x')
+    return mass_acceleration_curve(truss, paper_psd, PlacementSpec(node_id=8, direction='x'),
+                                   mu=[1e-6, 1e-4, 1e-3, 1e-2, 0.1])
 
 
 def test_case_a_envelope_tends_to_the_light_component_asymptote(case_a_curve):
@@ -53,8 +55,8 @@ def test_node_8_is_the_most_critical_mounting(truss, paper_psd):
 
 
 def test_tuning_finds_the_quietest_stiffness_and_the_band_to_avoid(truss, paper_psd):
-    tuning = tune_connection(truss, paper_psd, fc_bounds_hz=(60.0, 400.0), mu=0.01, node_id=8,
-                             direction='x', allowable=20 * 9.80665)
+    tuning = tune_connection(truss, paper_psd, PlacementSpec(node_id=8, direction='x'),
+                             fc_bounds_hz=(60.0, 400.0), mu=0.01, allowable=20 * 9.80665)
     assert 60 <= tuning.best_fc_hz <= 400
     assert tuning.best_sigma <= tuning.sigma.min() * (1 + 1e-9)
     assert tuning.best_stiffness == pytest.approx(
@@ -62,16 +64,16 @@ def test_tuning_finds_the_quietest_stiffness_and_the_band_to_avoid(truss, paper_
     (lo, hi), = tuning.avoid_hz
     assert lo < 144.4 < hi
     for fc in (lo * 0.97, hi * 1.03):
-        assert evaluate_component(truss, paper_psd, node_id=8, direction='x', mass_ratio=0.01,
-                                  hard_mounted_frequency_hz=fc).sigma < tuning.allowable
+        assert evaluate_component(truss, paper_psd, PlacementSpec(node_id=8, direction='x'),
+                                  ComponentSpec(mu=0.01, fc_hz=fc)).sigma < tuning.allowable
     with pytest.raises(InputError, match=r'allowable must be finite and positive'):
-        tune_connection(truss, paper_psd, fc_bounds_hz=(60.0, 400.0), mu=0.01, node_id=8,
-                        direction='x', allowable=-1.0)
+        tune_connection(truss, paper_psd, PlacementSpec(node_id=8, direction='x'),
+                        fc_bounds_hz=(60.0, 400.0), mu=0.01, allowable=-1.0)
 
 
 def test_test_spec_envelopes_the_interface_psd(truss, paper_psd):
-    load = evaluate_component(truss, paper_psd, node_id=8, direction='x', mass_ratio=0.01,
-                              hard_mounted_frequency_hz=144.4)
+    load = evaluate_component(truss, paper_psd, PlacementSpec(node_id=8, direction='x'),
+                              ComponentSpec(mu=0.01, fc_hz=144.4))
     for count in (3, 6, 10):
         spec = envelope_spec(load.freq_hz, load.interface_psd, count)
         assert len(spec.freq_hz) <= count
@@ -85,8 +87,8 @@ def test_test_spec_envelopes_the_interface_psd(truss, paper_psd):
 
 
 def test_interface_force(truss, paper_psd):
-    load = evaluate_component(truss, paper_psd, node_id=8, direction='x', mass_ratio=0.01,
-                              hard_mounted_frequency_hz=144.4)
+    load = evaluate_component(truss, paper_psd, PlacementSpec(node_id=8, direction='x'),
+                              ComponentSpec(mu=0.01, fc_hz=144.4))
     mass = load.case.component_mass
     assert load.interface_force_rms == pytest.approx(mass * load.sigma)
     f = load.freq_hz
@@ -98,17 +100,17 @@ def test_interface_force(truss, paper_psd):
 def test_tuning_says_when_the_least_sigma_is_a_bound(truss, paper_psd):
     from randvib_ros.core.errors import RandvibWarning
 
-    soft = tune_connection(truss, paper_psd, fc_bounds_hz=paper_psd.band_hz, mu=0.01,
-                           node_id=8, direction='x')
+    soft = tune_connection(truss, paper_psd, PlacementSpec(node_id=8, direction='x'),
+                           fc_bounds_hz=paper_psd.band_hz, mu=0.01)
     assert soft.best_on_bound == 'lower' and soft.best_fc_hz == pytest.approx(1.0, rel=1e-3)
     assert soft.meets_allowable
-    inside = tune_connection(truss, paper_psd, fc_bounds_hz=(230.0, 320.0), mu=0.01,
-                             node_id=8, direction='x')
+    inside = tune_connection(truss, paper_psd, PlacementSpec(node_id=8, direction='x'),
+                             fc_bounds_hz=(230.0, 320.0), mu=0.01)
     assert inside.best_on_bound is None and 230 < inside.best_fc_hz < 320
     # Above the band's top mode sigma still falls toward stiffer connections: the bound.
     with pytest.warns(RandvibWarning, match='fc range 600-900 Hz lies outside the PSD band'):
-        stiff = tune_connection(truss, paper_psd, fc_bounds_hz=(600.0, 900.0), mu=0.01,
-                                node_id=8, direction='x', allowable=5 * 9.80665)
+        stiff = tune_connection(truss, paper_psd, PlacementSpec(node_id=8, direction='x'),
+                                fc_bounds_hz=(600.0, 900.0), mu=0.01, allowable=5 * 9.80665)
     assert stiff.best_on_bound == 'upper'
     assert not stiff.meets_allowable and stiff.best_sigma > stiff.allowable
     assert stiff.avoid_hz == [stiff.fc_bounds_hz]                   # the whole range
@@ -119,14 +121,15 @@ def test_an_fc_range_outside_the_band_warns_and_drops_what_does_not_apply(truss,
 
     with pytest.warns(RandvibWarning, match=r'^fc range 600-700 Hz lies outside the PSD band '
                                             r"1-500 Hz: Miles' estimate is zero there$"):
-        curve = mass_acceleration_curve(truss, paper_psd, mu=[1e-3], node_id=8, direction='x',
-                                        fc_bounds_hz=(600.0, 700.0))
+        curve = mass_acceleration_curve(truss, paper_psd, PlacementSpec(node_id=8, direction='x'),
+                                        mu=[1e-3], fc_bounds_hz=(600.0, 700.0))
     assert curve.miles_sigma == 0 and not curve.miles_applies
     assert curve.asymptote is None                   # mode 3 (144 Hz) is not in the range
     assert curve.fc_bounds_hz == (600.0, 700.0)
     with pytest.warns(RandvibWarning, match='fc range 300-700 Hz reaches outside'):
-        partly = mass_acceleration_curve(truss, paper_psd, mu=[1e-3], node_id=8,
-                                         direction='x', fc_bounds_hz=(300.0, 700.0))
+        partly = mass_acceleration_curve(truss, paper_psd, PlacementSpec(node_id=8,
+                                                                         direction='x'),
+                                                           mu=[1e-3], fc_bounds_hz=(300.0, 700.0))
     assert partly.miles_applies and partly.asymptote is None
 
 
@@ -139,8 +142,8 @@ def test_derived_test_spec_follows_the_gevs_conventions(truss):
     from randvib_ros.core.psd import preset_psd
 
     gevs = preset_psd('gevs-qual')
-    load = evaluate_component(truss, gevs, node_id=8, direction='x', mass_ratio=0.01,
-                              hard_mounted_frequency_hz=144.4)
+    load = evaluate_component(truss, gevs, PlacementSpec(node_id=8, direction='x'),
+                              ComponentSpec(mu=0.01, fc_hz=144.4))
     f, mount = load.freq_hz, load.interface_psd
     bare = envelope_spec(f, mount, 6)
     assert np.min(bare.slopes_db_per_octave) < -40          # what a controller refuses

@@ -9,6 +9,7 @@ import time
 from conftest import OP2_FIXTURE
 import numpy as np
 import pytest
+from specs import specs
 
 from randvib_ros.commands import main as command_line
 from randvib_ros.core.analysis import evaluate_component
@@ -18,7 +19,7 @@ from randvib_ros.io.models import DEFAULT_CUTOFF_HZ, DEFAULT_MODEL, load_fe_mode
 from randvib_ros.messages.settings import settings_from_parameters
 from randvib_ros.validation import TABLE_1
 
-CASE = dict(node_id=8, direction='x', hard_mounted_frequency_hz=144.4, mass_ratio=0.001)
+CASE = dict(node_id=8, direction='x', fc_hz=144.4, mu=0.001)
 REL = 1e-9
 
 
@@ -41,7 +42,7 @@ def psd():
 
 
 def _sigma(model, psd, modes='all'):
-    return evaluate_component(model, psd, modes=modes, **CASE).sigma
+    return evaluate_component(model, psd, *specs(modes=modes, **CASE)).sigma
 
 
 def test_default_cutoff_is_1_5_times_the_paper_psd_band():

@@ -9,6 +9,7 @@ from conftest import OP2_FOLDER
 import numpy as np
 import pytest
 import scipy.sparse as sp
+from specs import specs
 
 from randvib_ros.core.analysis import evaluate_component
 from randvib_ros.core.errors import ModelError
@@ -140,9 +141,9 @@ def test_axial_mode_matches_the_rod_built_in_the_package(rod):
 def test_sigma_in_g_matches_the_package_built_rod(rod, fc):
     psd = preset_psd('gevs-qual')                     # 20-2000 Hz: covers the axial mode
     built = extract_modes(_axial_rod()).model
-    kw = dict(node_id=3, direction='x', hard_mounted_frequency_hz=fc, component_mass=0.5)
-    a = evaluate_component(rod, psd, modes='3', **kw)
-    b = evaluate_component(built, psd, modes='1', **kw)
+    kw = dict(node_id=3, direction='x', fc_hz=fc, component_mass=0.5)
+    a = evaluate_component(rod, psd, *specs(modes='3', **kw))
+    b = evaluate_component(built, psd, *specs(modes='1', **kw))
     assert a.sigma / G == pytest.approx(b.sigma / G, rel=1e-6)
     assert 10 < a.sigma / G < 200                     # g, not mm/s^2: 1 g = 9806.65 mm/s^2
 
@@ -153,10 +154,10 @@ def test_mass_unit_scales_shapes_and_masses_only(rod):
     np.testing.assert_allclose(tonnes.shapes, rod.shapes / np.sqrt(1000), rtol=1e-15)
     np.testing.assert_allclose(tonnes.effective_mass, rod.effective_mass * 1000, rtol=1e-12)
     psd = preset_psd('gevs-qual')
-    kw = dict(node_id=3, direction='x', hard_mounted_frequency_hz=900.0, mass_ratio=0.05)
+    kw = dict(node_id=3, direction='x', fc_hz=900.0, mu=0.05)
     # at a fixed mass ratio the acceleration in g does not depend on the mass unit
-    assert evaluate_component(tonnes, psd, **kw).sigma == pytest.approx(
-        evaluate_component(rod, psd, **kw).sigma, rel=1e-12)
+    assert evaluate_component(tonnes, psd, *specs(**kw)).sigma == pytest.approx(
+        evaluate_component(rod, psd, *specs(**kw)).sigma, rel=1e-12)
 
 
 def test_wtmass_and_english_units():

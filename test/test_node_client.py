@@ -11,6 +11,8 @@ from ros_support import LONG_SWEEP, ROOT, Client, ros_context, spinning
 
 from randvib_ros import client as public
 from randvib_ros.core.analysis import evaluate_component
+from randvib_ros.core.placement import PlacementSpec
+from randvib_ros.core.requests import ComponentSpec
 from randvib_ros.core.sweep import sweep_component
 from randvib_ros.core.units import accel_to_g
 from randvib_ros.io.psd_files import resolve_psd
@@ -61,8 +63,9 @@ def test_evaluate_equals_the_core(served, truss):
     with RandvibClient('/clienttest/randvib', context=context) as client:
         client.wait_for_node()
         response = client.evaluate(**REQUEST)
-    load = evaluate_component(truss, resolve_psd('paper'), node_id=8, direction='x',
-                              hard_mounted_frequency_hz=144.4, mass_ratio=0.001)
+    load = evaluate_component(truss, resolve_psd('paper'), PlacementSpec(node_id=8,
+                                                                         direction='x'),
+                                                           ComponentSpec(fc_hz=144.4, mu=0.001))
     assert response.success
     assert response.sigma_g == accel_to_g(load.sigma)
 
@@ -82,7 +85,7 @@ def test_sweep_and_its_feedback(served, truss):
         answer = client.sweep(feedback=feedback.append, node_id=8, direction='x',
                               fc_hz=[100.0, 145.0, 200.0], mu=[0.001, 0.01])
     assert answer.status == GoalStatus.STATUS_SUCCEEDED
-    grid = sweep_component(truss, resolve_psd('paper'), node_id=8, direction='x',
+    grid = sweep_component(truss, resolve_psd('paper'), PlacementSpec(node_id=8, direction='x'),
                            fc_hz=[100.0, 145.0, 200.0], mu=[0.001, 0.01])
     assert list(answer.result.result.sigma_g) == accel_to_g(grid.sigma).ravel().tolist()
     assert feedback and feedback[-1].points_done == feedback[-1].points_total == 6

@@ -14,20 +14,23 @@ from randvib_interfaces.srv import EvaluateComponent
 
 from randvib_ros.core.analysis import evaluate_component
 from randvib_ros.core.errors import InputError, ModelError, RandvibError
+from randvib_ros.core.placement import PlacementSpec
+from randvib_ros.core.requests import ComponentSpec
 from randvib_ros.core.sweep import sweep_component
 from randvib_ros.io import fe_files
 from randvib_ros.io.modal_file import write_modal_file
 from randvib_ros.io.models import DEFAULT_MODEL, load_fe_model
 from randvib_ros.io.report import load_to_dict, sweep_to_dict
 from randvib_ros.messages.convert import (
-    goal_to_kwargs,
+    goal_to_sweep,
     grid_from_sweep_result,
     message_to_dict,
     model_hash,
     model_info_from_model,
-    request_to_kwargs,
+    request_to_specs,
     response_from_error,
     response_from_load,
+    service_text,
     sweep_result_from_grid,
 )
 from randvib_ros.messages.settings import (
@@ -141,20 +144,19 @@ def test_good_parameters_resolve(defaults):
 def test_request_overrides_fall_back_to_the_parameters(defaults):
     request = EvaluateComponent.Request(node_id=8, direction='x', hard_mounted_frequency=144.4,
                                         mass_ratio=0.001)
-    kwargs = request_to_kwargs(request, defaults)
-    assert kwargs == {'node_id': 8, 'direction': 'x', 'excitation': '',
-                      'hard_mounted_frequency_hz': 144.4, 'component_mass': 0.0,
-                      'mass_ratio': 0.001, 'damping': 0.05, 'modes': 'all',
-                      'method': 'modal'}
+    assert request_to_specs(request, defaults) == (
+        PlacementSpec(node_id=8, direction='x', excitation='', damping=0.05, modes='all',
+                      method='modal'),
+        ComponentSpec(fc_hz=144.4, mu=0.001, component_mass=0.0))
     request.damping_ratio, request.modes, request.method = 0.03, '1-9', 'paper'
-    kwargs = request_to_kwargs(request, defaults)
-    assert (kwargs['damping'], kwargs['modes'], kwargs['method']) == (0.03, '1-9', 'paper')
+    placement, _ = request_to_specs(request, defaults)
+    assert (placement.damping, placement.modes, placement.method) == (0.03, '1-9', 'paper')
 
 
 def test_response_carries_the_core_result_in_g(truss, paper_psd, defaults):
     request = EvaluateComponent.Request(node_id=8, direction='x', hard_mounted_frequency=144.4,
                                         component_mass=0.5, damping_ratio=0.04)
-    load = evaluate_component(truss, paper_psd, **request_to_kwargs(request, defaults))
+    load = evaluate_component(truss, paper_psd, *request_to_specs(request, defaults))
     response = response_from_load(load)
     expected = load_to_dict(load)
     assert response.success and response.message == ''
@@ -167,7 +169,7 @@ def test_response_carries_the_core_result_in_g(truss, paper_psd, defaults):
     assert response.expected_peak_g == expected['expected_peak_g'] > response.peak_g
     assert response.peak_duration_s == expected['peak_duration_s'] == 120.0
     assert response.component_mass_used == 0.5
-    assert response.mass_ratio_used == expected['mass_ratio']
+    assert response.mass_ratio_used == expected['mu']
     assert list(response.frequency_hz) == expected['frequency_hz']
     assert list(response.interface_psd) == expected['interface_psd_g2_per_hz']
     assert list(response.component_psd) == expected['component_psd_g2_per_hz']
@@ -180,9 +182,21 @@ def test_warnings_reach_the_response(truss, paper_psd, defaults):
     request = EvaluateComponent.Request(node_id=8, direction='x', hard_mounted_frequency=900.0,
                                         mass_ratio=0.01)
     with pytest.warns(UserWarning, match='outside the PSD band'):
-        load = evaluate_component(truss, paper_psd, **request_to_kwargs(request, defaults))
-    assert response_from_load(load).warnings == list(load.warnings)
-    assert 'outside the PSD band' in response_from_load(load).warnings[0]
+        load = evaluate_component(truss, paper_psd, *request_to_specs(request, defaults))
+    # The core names its quantities, the service its fields: f_c is hard_mounted_frequency.
+    assert load.warnings[0].startswith('fc_hz 900 Hz lies outside the PSD band')
+    assert response_from_load(load).warnings == [
+        load.warnings[0].replace('fc_hz', 'hard_mounted_frequency')]
+
+
+def test_service_texts_name_the_service_fields():
+    assert service_text('component_mass or mu must be given, exactly one of the two greater '
+                        'than zero, got {component_mass=0.0, mu=0.0}') == (
+        'component_mass or mass_ratio must be given, exactly one of the two greater than '
+        'zero, got {component_mass=0.0, mass_ratio=0.0}')
+    assert response_from_error('fc_hz must be finite and positive [Hz], got -1.0').message == (
+        'hard_mounted_frequency must be finite and positive [Hz], got -1.0')
+    assert service_text('modes must be ..., got [99]') == 'modes must be ..., got [99]'
 
 
 def test_error_response():
@@ -195,11 +209,11 @@ def test_error_response():
 def test_sweep_result_layout(truss, paper_psd, defaults):
     goal = Sweep.Goal(node_id=8, direction='x', fc_hz=[60.0, 144.4, 300.0],
                       mu=[0.001, 0.1], method='paper')
-    kwargs = goal_to_kwargs(goal, defaults)
-    assert kwargs['damping'] == 0.05 and kwargs['method'] == 'paper'
-    assert kwargs['modes'] == 'all' and kwargs['excitation'] == ''
-    grid = sweep_component(truss, paper_psd, **kwargs)
-    result = sweep_result_from_grid(grid, goal, kwargs, truss.source)
+    call = goal_to_sweep(goal, defaults)
+    assert call.placement == PlacementSpec(node_id=8, direction='x', excitation='',
+                                           damping=0.05, modes='all', method='paper')
+    grid = sweep_component(truss, paper_psd, call.placement, fc_hz=call.fc_hz, mu=call.mu)
+    result = sweep_result_from_grid(grid, goal, call, truss.source)
     expected = sweep_to_dict(grid)
     assert isinstance(result, SweepResult)
     assert list(result.sigma_g) == [v for row in expected['sigma_g'] for v in row]  # row-major
@@ -244,7 +258,7 @@ def test_core_rejections_are_input_errors(truss, paper_psd, defaults):
     request = EvaluateComponent.Request(node_id=8, direction='x', hard_mounted_frequency=144.4,
                                         component_mass=0.5, mass_ratio=0.01)
     with pytest.raises(InputError, match='exactly one of the two'):
-        evaluate_component(truss, paper_psd, **request_to_kwargs(request, defaults))
+        evaluate_component(truss, paper_psd, *request_to_specs(request, defaults))
 
 
 def test_an_oversized_goal_is_refused_before_its_arrays_are_converted(defaults):
@@ -255,7 +269,7 @@ def test_an_oversized_goal_is_refused_before_its_arrays_are_converted(defaults):
     try:
         with pytest.raises(InputError, match=r"^sweep must have at most 1000000 points "
                                              r"\(fc_hz x mu\), got '20000000 \(20000 x 1000\)'$"):
-            goal_to_kwargs(goal, defaults)
+            goal_to_sweep(goal, defaults)
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
@@ -263,7 +277,7 @@ def test_an_oversized_goal_is_refused_before_its_arrays_are_converted(defaults):
     goal = Sweep.Goal(node_id=8, direction='x' * 257, fc_hz=[100.0], mu=[0.01])
     with pytest.raises(InputError, match=r'^direction must be at most 256 characters, got 257 '
                                          r'characters$'):
-        goal_to_kwargs(goal, defaults)
+        goal_to_sweep(goal, defaults)
 
 
 @pytest.mark.parametrize('field, limit', [('direction', 256), ('excitation_direction', 256),
@@ -272,11 +286,11 @@ def test_request_strings_are_bounded(defaults, field, limit):
     request = EvaluateComponent.Request(node_id=8, direction='x', hard_mounted_frequency=100.0,
                                         mass_ratio=0.01)
     setattr(request, field, ' ' * limit)
-    request_to_kwargs(request, defaults)                  # at the limit: on to the core
+    request_to_specs(request, defaults)                  # at the limit: on to the core
     setattr(request, field, ' ' * (limit + 1))
     with pytest.raises(InputError, match=rf'^{field} must be at most {limit} characters, got '
                                          rf'{limit + 1} characters$'):
-        request_to_kwargs(request, defaults)
+        request_to_specs(request, defaults)
 
 
 @pytest.fixture
@@ -364,7 +378,7 @@ def test_verify_compares_only_the_fields_a_log_has(truss, paper_psd, defaults):
     request = EvaluateComponent.Request(node_id=8, direction='x', hard_mounted_frequency=144.4,
                                         mass_ratio=0.001)
     recomputed = response_from_load(evaluate_component(truss, paper_psd,
-                                                       **request_to_kwargs(request, defaults)))
+                                                       *request_to_specs(request, defaults)))
     fields = list(recomputed.get_fields_and_field_types())
     assert compared_fields(recomputed, recomputed) == (fields, [])
     # A log recorded before the expected peak was part of the response.

@@ -19,12 +19,13 @@ from ros_support import LONG_SWEEP, Client, ros_context, spinning
 
 from randvib_ros.core.analysis import evaluate_component
 from randvib_ros.core.errors import InputError, RandvibError
-from randvib_ros.core.sweep import sweep_component
+from randvib_ros.core.placement import PlacementSpec
+from randvib_ros.core.requests import ComponentSpec
 from randvib_ros.io.fe_files import write_fe_model
 from randvib_ros.io.modal_file import write_modal_file
 from randvib_ros.io.models import DEFAULT_MODEL, cutoff_for_psd, load_fe_model, load_model
 from randvib_ros.io.psd_files import resolve_psd
-from randvib_ros.messages.convert import goal_to_kwargs, response_from_load
+from randvib_ros.messages.convert import goal_to_sweep, response_from_load
 from randvib_ros.node.server import RandvibNode
 
 REQUEST = dict(node_id=8, direction='x', hard_mounted_frequency=144.4, mass_ratio=0.001)
@@ -82,8 +83,8 @@ def test_on_evaluate_directly(graph, truss, paper_psd):
     node, _ = graph
     response = node.on_evaluate(EvaluateComponent.Request(**REQUEST),
                                 EvaluateComponent.Response())
-    load = evaluate_component(truss, paper_psd, node_id=8, direction='x',
-                              hard_mounted_frequency_hz=144.4, mass_ratio=0.001)
+    load = evaluate_component(truss, paper_psd, PlacementSpec(node_id=8, direction='x'),
+                              ComponentSpec(fc_hz=144.4, mu=0.001))
     assert response == response_from_load(load)
 
 
@@ -98,9 +99,9 @@ def test_on_evaluate_refuses_with_the_reason(graph):
 def test_service_round_trip(graph, truss, paper_psd):
     _, client = graph
     response = client.call(**{**REQUEST, 'modes': 'auto', 'method': 'paper'})
-    load = evaluate_component(truss, paper_psd, node_id=8, direction='x',
-                              hard_mounted_frequency_hz=144.4, mass_ratio=0.001,
-                              modes='auto', method='paper')
+    load = evaluate_component(truss, paper_psd, PlacementSpec(node_id=8, direction='x',
+                                                              modes='auto', method='paper'),
+                                                ComponentSpec(fc_hz=144.4, mu=0.001))
     assert response == response_from_load(load)
     assert 0 < len(response.modes_used) < 24              # the request's 'auto' applied
 
@@ -112,9 +113,10 @@ def test_parameter_change_takes_effect_for_later_requests(restore, graph, truss)
     assert all(r.successful for r in results)
     assert node.settings.damping_ratio == 0.02 and node.settings.psd_spec == 'gevs-qual'
     response = client.call(**REQUEST)
-    load = evaluate_component(truss, resolve_psd('gevs-qual'), node_id=8, direction='x',
-                              hard_mounted_frequency_hz=144.4, mass_ratio=0.001,
-                              damping=0.02)
+    load = evaluate_component(truss, resolve_psd('gevs-qual'),
+                              PlacementSpec(node_id=8, direction='x', damping=0.02),
+                                                               ComponentSpec(fc_hz=144.4,
+                                                                             mu=0.001))
     assert response == response_from_load(load)
 
 
@@ -228,10 +230,10 @@ def test_the_node_serves_real_structures(restore, graph, data_folder, kind):
     model = load_model(source, default_cutoff_hz=cutoff_for_psd(node.settings.psd))
     response = client.call(**request)
     assert response.success, response.message
-    core = evaluate_component(model, node.settings.psd, node_id=request['node_id'],
-                              direction=request['direction'],
-                              hard_mounted_frequency_hz=request['hard_mounted_frequency'],
-                              mass_ratio=request['mass_ratio'])
+    core = evaluate_component(model, node.settings.psd,
+                              PlacementSpec(request['node_id'], request['direction']),
+                              ComponentSpec(fc_hz=request['hard_mounted_frequency'],
+                                            mu=request['mass_ratio']))
     assert response.sigma_g == pytest.approx(core.sigma / 9.80665, rel=1e-12)
     info = client.latest(ModelInfo, '/inproc/randvib/model_info')
     assert info.source == source and info.mode_count == model.mode_count
@@ -258,8 +260,7 @@ def test_sweep_action_feedback_result_and_topic(graph, truss, paper_psd):
     answer = client.wait(handle.get_result_async())
     assert answer.status == GoalStatus.STATUS_SUCCEEDED
     assert answer.result.success and answer.result.message == ''
-    grid = sweep_component(truss, paper_psd, **goal_to_kwargs(Sweep.Goal(**goal),
-                                                               node.settings))
+    grid = goal_to_sweep(Sweep.Goal(**goal), node.settings).run(truss, paper_psd)
     assert list(answer.result.result.sigma_g) == (grid.sigma.ravel() / 9.80665).tolist()
     assert client.spin_until(lambda: feedback and feedback[-1].fraction_done == 1.0)
     assert [f.points_total for f in feedback] == [8] * len(feedback)
@@ -275,8 +276,8 @@ def test_sweep_action_feedback_result_and_topic(graph, truss, paper_psd):
 def test_bad_goal_is_aborted_with_the_reason(graph, goal):
     node, client = graph
     with pytest.raises(RandvibError) as raised:
-        sweep_component(node.settings.model, node.settings.psd,
-                        **goal_to_kwargs(Sweep.Goal(**goal), node.settings))
+        goal_to_sweep(Sweep.Goal(**goal), node.settings).run(node.settings.model,
+                                                             node.settings.psd)
     handle = client.send_goal(**goal)
     answer = client.wait(handle.get_result_async())
     assert answer.status == GoalStatus.STATUS_ABORTED

@@ -13,6 +13,8 @@ import yaml
 from randvib_ros.commands.launch import load_launch, node_command, parse_launch
 from randvib_ros.core.analysis import evaluate_component
 from randvib_ros.core.errors import InputError
+from randvib_ros.core.placement import PlacementSpec
+from randvib_ros.core.requests import ComponentSpec
 from randvib_ros.io.psd_files import resolve_psd
 from randvib_ros.messages.convert import response_from_load
 
@@ -121,9 +123,10 @@ def test_node_starts_from_params_files(tmp_path, truss):
                 assert got == ['builtin:paper_truss', 'gevs-acceptance', 0.03, 'all', 'modal']
                 response = client.call(node_id=8, direction='x', hard_mounted_frequency=144.4,
                                        mass_ratio=0.001)
-                load = evaluate_component(truss, resolve_psd('gevs-acceptance'), node_id=8,
-                                          direction='x', hard_mounted_frequency_hz=144.4,
-                                          mass_ratio=0.001, damping=0.03)
+                load = evaluate_component(truss, resolve_psd('gevs-acceptance'),
+                                          PlacementSpec(node_id=8, direction='x',
+                                                        damping=0.03), ComponentSpec(fc_hz=144.4,
+                                                                                     mu=0.001))
                 assert response == response_from_load(load)
             finally:
                 client.close()

@@ -8,8 +8,11 @@ import pytest
 from randvib_interfaces.msg import ModelInfo, SweepResult
 from randvib_interfaces.srv import EvaluateComponent
 from ros_support import LONG_SWEEP, Client, Process, node_command, ros_context
+from specs import specs
 
 from randvib_ros.core.analysis import evaluate_component
+from randvib_ros.core.placement import PlacementSpec
+from randvib_ros.core.requests import ComponentSpec
 from randvib_ros.core.sweep import sweep_component
 from randvib_ros.core.units import accel_psd_to_g2, accel_to_g
 from randvib_ros.io.psd_files import resolve_psd
@@ -45,19 +48,18 @@ def assert_close(actual, expected, rel=1e-12):
 
 @pytest.mark.parametrize('fields, core', [
     (dict(node_id=8, direction='x', hard_mounted_frequency=144.4, mass_ratio=0.001),
-     dict(node_id=8, direction='x', hard_mounted_frequency_hz=144.4, mass_ratio=0.001)),
+     dict(node_id=8, direction='x', fc_hz=144.4, mu=0.001)),
     (dict(node_id=5, direction='y', hard_mounted_frequency=92.0, component_mass=2.5,
           excitation_direction='x', damping_ratio=0.03, modes='1-9', method='paper'),
-     dict(node_id=5, direction='y', hard_mounted_frequency_hz=92.0, component_mass=2.5,
-          excitation='x', damping=0.03, modes='1-9', method='paper')),
+     dict(node_id=5, direction='y', fc_hz=92.0, component_mass=2.5, excitation='x', damping=0.03,
+          modes='1-9', method='paper')),
     (dict(node_id=13, direction='y', hard_mounted_frequency=300.0, mass_ratio=0.05,
           excitation_direction='1,1,0', modes='auto'),
-     dict(node_id=13, direction='y', hard_mounted_frequency_hz=300.0, mass_ratio=0.05,
-          excitation='1,1,0', modes='auto')),
+     dict(node_id=13, direction='y', fc_hz=300.0, mu=0.05, excitation='1,1,0', modes='auto')),
 ])
 def test_service_numbers_equal_the_core(client, truss, paper_psd, fields, core):
     response = client.call(**fields)
-    load = evaluate_component(truss, paper_psd, **core)
+    load = evaluate_component(truss, paper_psd, *specs(**core))
     assert response.success, response.message
     for name, value in (('sigma_g', load.sigma), ('miles_sigma_g', load.miles_sigma),
                         ('interface_sigma_g', load.interface_sigma),
@@ -116,8 +118,8 @@ def test_sweep_feedback_result_and_late_subscriber(client, context, truss, paper
     answer = client.wait(handle.get_result_async())
     assert answer.status == GoalStatus.STATUS_SUCCEEDED and answer.result.success
     result = answer.result.result
-    grid = sweep_component(truss, paper_psd, fc_hz=goal['fc_hz'], mu=goal['mu'], node_id=8,
-                           direction='x')
+    grid = sweep_component(truss, paper_psd, PlacementSpec(node_id=8, direction='x'),
+                           fc_hz=goal['fc_hz'], mu=goal['mu'])
     assert_close(result.sigma_g, accel_to_g(grid.sigma).ravel())
     assert_close(result.miles_sigma_g, accel_to_g(grid.miles_sigma).ravel())
     assert_close(result.envelope_sigma_g, accel_to_g(grid.envelope_sigma))
@@ -155,8 +157,8 @@ def test_evaluation_answered_during_a_long_sweep(client, truss, paper_psd):
     for fc in (60.0, 144.4, 220.0):
         response = client.call(node_id=8, direction='x', hard_mounted_frequency=fc,
                                mass_ratio=0.01)
-        load = evaluate_component(truss, paper_psd, node_id=8, direction='x',
-                                  hard_mounted_frequency_hz=fc, mass_ratio=0.01)
+        load = evaluate_component(truss, paper_psd, PlacementSpec(node_id=8, direction='x'),
+                                  ComponentSpec(fc_hz=fc, mu=0.01))
         assert_close(response.sigma_g, accel_to_g(load.sigma))
         assert not result.done()                  # answered while the sweep still runs
     seen = len(feedback)
@@ -177,9 +179,9 @@ def test_parameters_set_from_another_process(client, context, truss):
         assert set_string('psd', 'gevs-acceptance').successful
         response = client.call(node_id=8, direction='x', hard_mounted_frequency=144.4,
                                mass_ratio=0.001)
-        load = evaluate_component(truss, resolve_psd('gevs-acceptance'), node_id=8,
-                                  direction='x', hard_mounted_frequency_hz=144.4,
-                                  mass_ratio=0.001)
+        load = evaluate_component(truss, resolve_psd('gevs-acceptance'),
+                                  PlacementSpec(node_id=8, direction='x'),
+                                  ComponentSpec(fc_hz=144.4, mu=0.001))
         assert_close(response.sigma_g, accel_to_g(load.sigma))
         assert_close([response.frequency_hz[0], response.frequency_hz[-1]], [20.0, 2000.0])
     finally:

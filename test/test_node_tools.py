@@ -13,6 +13,8 @@ import yaml
 
 from randvib_ros.commands.main import main
 from randvib_ros.core.analysis import evaluate_component
+from randvib_ros.core.placement import PlacementSpec
+from randvib_ros.core.requests import ComponentSpec
 from randvib_ros.core.sweep import sweep_component
 from randvib_ros.core.units import accel_to_g
 from randvib_ros.io.models import CACHE_ENV, cutoff_for_psd, load_model
@@ -65,12 +67,15 @@ def test_two_structures_with_their_own_parameters(launched, truss, bracket):
                               mass_ratio=0.001)
     b = clients['bracket'].call(node_id=107, direction='y', hard_mounted_frequency=100.0,
                                 component_mass=0.05)
-    assert a == response_from_load(evaluate_component(
-        truss, resolve_psd('paper'), node_id=8, direction='x', hard_mounted_frequency_hz=144.4,
-        mass_ratio=0.001))
-    assert b == response_from_load(evaluate_component(
-        bracket, resolve_psd('gevs-qual'), modes='auto', node_id=107, direction='y',
-        hard_mounted_frequency_hz=100.0, component_mass=0.05))
+    assert a == response_from_load(evaluate_component(truss, resolve_psd('paper'),
+                                                      PlacementSpec(node_id=8,
+                                                                    direction='x'),
+                                                      ComponentSpec(fc_hz=144.4, mu=0.001)))
+    assert b == response_from_load(evaluate_component(bracket, resolve_psd('gevs-qual'),
+                                                      PlacementSpec(modes='auto', node_id=107,
+                                                                    direction='y'),
+                                                      ComponentSpec(fc_hz=100.0,
+                                                                    component_mass=0.05)))
     assert b.modes_used.tolist() == [1, 3]            # modes: auto, on the bracket's 5
 
 
@@ -78,9 +83,10 @@ def test_call_prints_yaml_equal_to_the_core(launched, capsys, truss):
     status, out, err = run(capsys, 'ros', 'call', '--target', '/truss/randvib', '--node', '8',
                            '--direction', 'y', '--fc', '92', '--mass', '1.5', '--modes', '1-9')
     assert status == 0 and err == ''
-    load = evaluate_component(truss, resolve_psd('paper'), node_id=8, direction='y',
-                              hard_mounted_frequency_hz=92.0, component_mass=1.5,
-                              modes='1-9')
+    load = evaluate_component(truss, resolve_psd('paper'), PlacementSpec(node_id=8, direction='y',
+                                                                         modes='1-9'),
+                                                           ComponentSpec(fc_hz=92.0,
+                                                                         component_mass=1.5))
     assert yaml.safe_load(out) == message_to_dict(response_from_load(load))
 
 
@@ -118,8 +124,8 @@ def test_sweep_prints_the_result_and_progress(launched, capsys, truss, tmp_path)
     assert status == 0
     assert plot.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     data = json.loads(out)
-    grid = sweep_component(truss, resolve_psd('paper'), fc_hz=data['fc_hz'], mu=[0.001, 0.1],
-                           node_id=8, direction='x')
+    grid = sweep_component(truss, resolve_psd('paper'), PlacementSpec(node_id=8, direction='x'),
+                           fc_hz=data['fc_hz'], mu=[0.001, 0.1])
     assert data['sigma_g'] == accel_to_g(grid.sigma).ravel().tolist()
     assert data['envelope_fc_hz'] == grid.envelope_fc_hz.tolist()
     assert err == ''                              # stderr is not a terminal: no progress bar

@@ -1,6 +1,7 @@
 """The paper's Tables 3 and 4 (golden data with provenance: randvib_ros.validation)."""
 
 import pytest
+from specs import specs
 
 from randvib_ros.core.analysis import evaluate_component
 from randvib_ros.core.units import accel_to_g
@@ -21,21 +22,21 @@ ROWS = [row for row in TABLES_3_4 if row[:3] not in MISPRINTED_ROWS]
 def request(name, fc, mu):
     case = CASES[name]
     return dict(node_id=case.node_id, direction=case.direction, excitation=case.excitation,
-                hard_mounted_frequency_hz=fc, mass_ratio=mu)
+                fc_hz=fc, mu=mu)
 
 
 @pytest.mark.parametrize('name, fc, mu, nastran, present', ROWS)
 def test_paper_method_with_paper_modes_matches_present_column(truss, paper_psd, name, fc, mu,
                                                                nastran, present):
-    load = evaluate_component(truss, paper_psd, modes=CASES[name].modes, method='paper',
-                              **request(name, fc, mu))
+    load = evaluate_component(truss, paper_psd, *specs(modes=CASES[name].modes, method='paper',
+                                                       **request(name, fc, mu)))
     assert accel_to_g(load.sigma) == pytest.approx(present, rel=PRESENT_TOLERANCE)
 
 
 @pytest.mark.parametrize('name, fc, mu, nastran, present', ROWS)
 def test_modal_method_with_all_modes_matches_nastran(truss, paper_psd, name, fc, mu, nastran,
                                                      present):
-    load = evaluate_component(truss, paper_psd, **request(name, fc, mu))
+    load = evaluate_component(truss, paper_psd, *specs(**request(name, fc, mu)))
     assert accel_to_g(load.sigma) == pytest.approx(nastran, rel=NASTRAN_TOLERANCE)
 
 
@@ -44,7 +45,7 @@ def test_misprinted_row_is_about_one_g_lower():
     (name, fc, mu), = MISPRINTED_ROWS
     from randvib_ros.core.psd import preset_psd
     from randvib_ros.io.models import load_model
-    load = evaluate_component(load_model(), preset_psd('paper'), **request(name, fc, mu))
+    load = evaluate_component(load_model(), preset_psd('paper'), *specs(**request(name, fc, mu)))
     assert accel_to_g(load.sigma) == pytest.approx(10.60, abs=0.05)
 
 

@@ -16,8 +16,9 @@ from randvib_ros.core.design import (
     rank_mountings,
     tune_connection,
 )
-from randvib_ros.core.placement import resolve_placement
+from randvib_ros.core.placement import PlacementSpec, resolve_placement
 from randvib_ros.core.psd import preset_psd
+from randvib_ros.core.requests import ComponentSpec
 from randvib_ros.core.sweep import sweep_component
 from randvib_ros.io import plots
 from randvib_ros.io.report import inputs_to_dict
@@ -33,7 +34,7 @@ def inputs(model, psd, placement=None, **extra):
 
 
 def placement_of(model, psd, node=8, direction='x'):
-    return resolve_placement(model, psd, node_id=node, direction=direction)
+    return resolve_placement(model, psd, PlacementSpec(node_id=node, direction=direction))
 
 
 def rendered(path, size_in=plots.FIGURE_SIZE_IN):
@@ -103,8 +104,8 @@ def assert_legend_outside(fig):
 @pytest.fixture(scope='module')
 def sweep(truss, paper_psd):
     # A coarse grid: the refined envelope lies between its points.
-    return sweep_component(truss, paper_psd, fc_hz=np.geomspace(20, 500, 12),
-                           mu=[1e-3, 1e-2, 0.1], node_id=8, direction='x')
+    return sweep_component(truss, paper_psd, PlacementSpec(node_id=8, direction='x'),
+                           fc_hz=np.geomspace(20, 500, 12), mu=[1e-3, 1e-2, 0.1])
 
 
 def test_sweep_plot_puts_each_envelope_on_its_curve(truss, paper_psd, sweep, tmp_path):
@@ -141,8 +142,8 @@ def test_the_file_format_follows_the_suffix(sweep, tmp_path, suffix, magic):
 
 
 def test_psd_plot_shows_the_bare_mount_under_the_coupled_one(truss, paper_psd, tmp_path):
-    load = evaluate_component(truss, paper_psd, node_id=8, direction='x',
-                              hard_mounted_frequency_hz=144.4, mass_ratio=0.01)
+    load = evaluate_component(truss, paper_psd, PlacementSpec(node_id=8, direction='x'),
+                              ComponentSpec(fc_hz=144.4, mu=0.01))
     given = inputs(truss, paper_psd, load.case.placement)
     fig = plots.plot_psds(load, path=str(tmp_path / 'psd.png'), inputs=given)
     ax = fig.axes[0]
@@ -165,8 +166,8 @@ def test_psd_plot_shows_the_bare_mount_under_the_coupled_one(truss, paper_psd, t
 
 def test_test_spec_plot(truss, tmp_path):
     gevs = preset_psd('gevs-qual')
-    load = evaluate_component(truss, gevs, node_id=8, direction='x',
-                              hard_mounted_frequency_hz=144.4, mass_ratio=0.01)
+    load = evaluate_component(truss, gevs, PlacementSpec(node_id=8, direction='x'),
+                              ComponentSpec(fc_hz=144.4, mu=0.01))
     derived = derive_test_spec(load.freq_hz, load.interface_psd, 6)
     fig = plots.plot_test_spec(load, derived, path=str(tmp_path / 'spec.png'),
                                inputs=inputs(truss, gevs, load.case.placement))
@@ -181,9 +182,10 @@ def test_test_spec_plot(truss, tmp_path):
 
 @pytest.fixture(scope='module')
 def curves(truss, paper_psd):
-    return [mass_acceleration_curve(truss, paper_psd, mu=[1e-5, 1e-3, 1e-1], node_id=8,
-                                    direction=d, excitation=e) for d, e in (('x', 'x'),
-                                                                            ('x', 'y'))]
+    return [mass_acceleration_curve(truss, paper_psd,
+                                    PlacementSpec(node_id=8, direction=d, excitation=e),
+                                    mu=[1e-5, 1e-3, 1e-1])
+            for d, e in (('x', 'x'), ('x', 'y'))]
 
 
 def test_mass_acceleration_plot_shows_the_limit_and_the_asymptote(truss, paper_psd, curves,
@@ -257,8 +259,8 @@ def test_rank_plot_labels_are_readable(truss, paper_psd, tmp_path):
 
 
 def test_tune_plot_has_a_legend_for_the_allowable_and_the_band(truss, paper_psd, tmp_path):
-    tuning = tune_connection(truss, paper_psd, fc_bounds_hz=(60, 400), mu=0.01, node_id=8,
-                             direction='x')
+    tuning = tune_connection(truss, paper_psd, PlacementSpec(node_id=8, direction='x'),
+                             fc_bounds_hz=(60, 400), mu=0.01)
     given = inputs(truss, paper_psd, placement_of(truss, paper_psd), fc_range_hz=(60, 400))
     fig = plots.plot_tuning(tuning, path=str(tmp_path / 'tune.png'), inputs=given)
     ax = fig.axes[0]

@@ -20,9 +20,10 @@ import yaml
 
 from randvib_ros.core.analysis import evaluate_component
 from randvib_ros.core.errors import InputError
-from randvib_ros.core.sweep import sweep_component
+from randvib_ros.core.placement import PlacementSpec
+from randvib_ros.core.requests import ComponentSpec
 from randvib_ros.messages.convert import (
-    goal_to_kwargs,
+    goal_to_sweep,
     model_info_from_model,
     response_from_load,
     sweep_result_from_grid,
@@ -96,12 +97,12 @@ def messages(truss, paper_psd):
     settings = settings_from_parameters({})
     with warnings.catch_warnings():
         warnings.simplefilter('ignore')
-        load = evaluate_component(truss, paper_psd, node_id=8, direction='x',
-                                  hard_mounted_frequency_hz=144.4, mass_ratio=0.001)
+        load = evaluate_component(truss, paper_psd, PlacementSpec(node_id=8, direction='x'),
+                                  ComponentSpec(fc_hz=144.4, mu=0.001))
         goal = Sweep.Goal(node_id=8, direction='x', fc_hz=[50.0, 100.0, 150.0],
                           mu=[0.001, 0.01])
-        kwargs = goal_to_kwargs(goal, settings)
-        grid = sweep_component(truss, paper_psd, **kwargs)
+        call = goal_to_sweep(goal, settings)
+        grid = call.run(truss, paper_psd)
     request = EvaluateComponent.Request(node_id=8, direction='x', hard_mounted_frequency=144.4,
                                         mass_ratio=0.001, modes='all')
     refused = EvaluateComponent.Request(node_id=999, direction='x', hard_mounted_frequency=1.0,
@@ -116,7 +117,7 @@ def messages(truss, paper_psd):
             info = ServiceEventInfo(event_type=kind, sequence_number=seq)
             info.stamp.sec = 1_700_000_000 + seq
             out.append((EVENTS, EvaluateComponent.Event(info=info, **field)))
-    result = sweep_result_from_grid(grid, goal, kwargs, truss.source)
+    result = sweep_result_from_grid(grid, goal, call, truss.source)
     result.stamp.sec = 1_700_000_100
     out.append((SWEEPS, result))
     return out

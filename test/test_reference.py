@@ -4,11 +4,14 @@ from hypothesis import given, seed, settings
 from hypothesis import strategies as st
 import numpy as np
 import pytest
+from specs import specs
 
 from randvib_ros.core.analysis import evaluate_component
 from randvib_ros.core.damping import Damping
 from randvib_ros.core.excitation import parse_excitation
+from randvib_ros.core.placement import PlacementSpec
 from randvib_ros.core.reference import direct_response
+from randvib_ros.core.requests import ComponentSpec
 from randvib_ros.core.units import accel_to_g
 
 FREE_NODES = list(range(2, 14))
@@ -30,12 +33,13 @@ def test_modal_equals_direct_frf_and_paper_is_within_one_percent(truss_fe, truss
                                                                  node, axis, excitation, fc,
                                                                  mu):
     direction = 'xy'[axis]
-    modal = evaluate_component(truss, paper_psd, node_id=node, direction=direction,
-                               excitation=excitation, hard_mounted_frequency_hz=fc,
-                               mass_ratio=mu)
-    paper = evaluate_component(truss, paper_psd, node_id=node, direction=direction,
-                               excitation=excitation, hard_mounted_frequency_hz=fc,
-                               mass_ratio=mu, method='paper')
+    modal = evaluate_component(truss, paper_psd, PlacementSpec(node_id=node, direction=direction,
+                                                               excitation=excitation),
+                                                 ComponentSpec(fc_hz=fc, mu=mu))
+    paper = evaluate_component(truss, paper_psd,
+                               PlacementSpec(node_id=node, direction=direction,
+                                             excitation=excitation, method='paper'),
+                                                 ComponentSpec(fc_hz=fc, mu=mu))
     vector = parse_excitation(excitation, axis, truss.axes)[0]
     reference = direct_response(truss_fe, fe_dof(truss_fe, node, axis), mu * truss.total_mass,
                                 fc, vector, Damping.constant(0.05))
@@ -51,8 +55,9 @@ def test_transfer_functions_agree_pointwise(truss_fe, truss, paper_psd):
     from randvib_ros.core.analysis import resolve_case
     from randvib_ros.core.methods import method_named
 
-    case, _ = resolve_case(truss, paper_psd, node_id=11, direction='y', excitation='x',
-                           hard_mounted_frequency_hz=91.9, mass_ratio=0.05)
+    case, _ = resolve_case(truss, paper_psd, PlacementSpec(node_id=11, direction='y',
+                                                           excitation='x'),
+                                             ComponentSpec(fc_hz=91.9, mu=0.05))
     (component, mount), _ = method_named(case.method).transfers(case)
     reference = direct_response(truss_fe, fe_dof(truss_fe, 11, 1), case.component_mass, 91.9,
                                 np.array([1.0, 0.0, 0.0]), Damping.constant(0.05))
@@ -63,9 +68,9 @@ def test_transfer_functions_agree_pointwise(truss_fe, truss, paper_psd):
 
 
 def test_truncation_changes_the_answer_by_what_the_modes_carry(truss, paper_psd):
-    request = dict(node_id=8, direction='x', hard_mounted_frequency_hz=144.4, mass_ratio=0.01)
-    all_modes = evaluate_component(truss, paper_psd, **request)
-    mode_3 = evaluate_component(truss, paper_psd, modes=[3], **request)
+    request = dict(node_id=8, direction='x', fc_hz=144.4, mu=0.01)
+    all_modes = evaluate_component(truss, paper_psd, *specs(**request))
+    mode_3 = evaluate_component(truss, paper_psd, *specs(modes=[3], **request))
     assert mode_3.modes_used == [3]
     assert mode_3.case.selection.excluded_effective_mass[0] == pytest.approx(66.90 - 55.34,
                                                                              abs=0.01)
@@ -78,9 +83,9 @@ def test_bare_mount_and_miles_against_the_complete_model(truss_fe, truss, paper_
                                                          axis, excitation):
     from randvib_ros.core.estimates import miles_rms
 
-    load = evaluate_component(truss, paper_psd, node_id=node, direction='xy'[axis],
-                              excitation=excitation, hard_mounted_frequency_hz=144.4,
-                              mass_ratio=0.01)
+    load = evaluate_component(truss, paper_psd, PlacementSpec(node_id=node, direction='xy'[axis],
+                                                              excitation=excitation),
+                                                ComponentSpec(fc_hz=144.4, mu=0.01))
     vector = parse_excitation(excitation, axis, truss.axes)[0]
     # A 1e-9 kg component does not load the structure: its mount moves as the bare one.
     bare = direct_response(truss_fe, fe_dof(truss_fe, node, axis), 1e-9, 144.4, vector,
@@ -103,8 +108,9 @@ def test_modal_equals_direct_frf_at_the_ends_of_the_range(truss_fe, truss, fc, m
     from randvib_ros.core.psd import preset_psd
 
     psd = preset_psd(psd_name)
-    modal = evaluate_component(truss, psd, node_id=8, direction='x', hard_mounted_frequency_hz=fc,
-                               mass_ratio=mu, damping=damping)
+    modal = evaluate_component(truss, psd, PlacementSpec(node_id=8, direction='x',
+                                                         damping=damping), ComponentSpec(fc_hz=fc,
+                                                                                         mu=mu))
     table = damping if isinstance(damping, Damping) else Damping.constant(damping)
     reference = direct_response(truss_fe, fe_dof(truss_fe, 8, 0), mu * truss.total_mass, fc,
                                 np.array([1.0, 0.0, 0.0]), table)

@@ -14,11 +14,13 @@ import warnings
 
 import numpy as np
 import pytest
+from specs import specs
 
 from randvib_ros.core.analysis import evaluate_component
-from randvib_ros.core.coupled import solve_coupled
+from randvib_ros.core.coupled import CoupledSystem
 from randvib_ros.core.errors import InputError, RandvibWarning
 from randvib_ros.core.modal import MAX_MODE_NUMBERS, MAX_MODE_SPEC_CHARS, parse_mode_spec
+from randvib_ros.core.placement import PlacementSpec
 from randvib_ros.core.receptance import MAX_QUADRATURE_NODES, quadrature_grid
 from randvib_ros.core.requests import FC_RANGE_FACTOR, MIN_MASS_RATIO
 from randvib_ros.core.sweep import sweep_component
@@ -35,7 +37,7 @@ def quiet():
 
 
 def evaluate(model, psd, **fields):
-    return evaluate_component(model, psd, **{**PLACE, **fields})
+    return evaluate_component(model, psd, *specs(**{**PLACE, **fields}))
 
 
 def fc_bounds(model):
@@ -46,12 +48,12 @@ def fc_bounds(model):
 @pytest.mark.parametrize('fc', [1e-300, 1e-8, 1e9, 1e300, 1.7e308])
 def test_frequency_decades_away_is_refused_with_the_range(truss, paper_psd, fc):
     low, high = fc_bounds(truss)
-    message = (re.escape(f'hard_mounted_frequency must lie within 1000 x of the structure modes '
+    message = (re.escape(f'fc_hz must lie within 1000 x of the structure modes '
                          f'({low:.4g} to {high:.4g} Hz)') + '.* got ' + re.escape(repr(fc)))
     with pytest.raises(InputError, match=message):
-        evaluate(truss, paper_psd, hard_mounted_frequency_hz=fc, mass_ratio=0.01)
+        evaluate(truss, paper_psd, fc_hz=fc, mu=0.01)
     with pytest.raises(InputError, match=message):
-        sweep_component(truss, paper_psd, fc_hz=[100.0, fc], mu=[0.01], **PLACE)
+        sweep_component(truss, paper_psd, PlacementSpec(**PLACE), fc_hz=[100.0, fc], mu=[0.01])
 
 
 @pytest.mark.parametrize('method', ['modal', 'paper', 'receptance'])
@@ -61,7 +63,7 @@ def test_results_at_the_bounds_are_finite_and_have_levelled_off(truss, paper_psd
     low, high = fc_bounds(truss)
 
     def sigma(fc):
-        load = evaluate(truss, paper_psd, hard_mounted_frequency_hz=fc, mass_ratio=mu,
+        load = evaluate(truss, paper_psd, fc_hz=fc, mu=mu,
                         method=method)
         values = [load.sigma, load.miles_sigma, load.interface_sigma, load.bare_sigma,
                   *load.component_psd, *load.interface_psd, *load.coupled_frequencies_hz]
@@ -74,47 +76,47 @@ def test_results_at_the_bounds_are_finite_and_have_levelled_off(truss, paper_psd
 
 @pytest.mark.parametrize('mu', [1e-300, 1e-50, 1e-13])
 def test_vanishing_mass_is_refused(truss, paper_psd, mu):
-    with pytest.raises(InputError, match=r'mass_ratio must be at least 1e-12 x the structure '
+    with pytest.raises(InputError, match=r'mu must be at least 1e-12 x the structure '
                                          rf'mass .* got {mu!r}'):
-        evaluate(truss, paper_psd, hard_mounted_frequency_hz=144.4, mass_ratio=mu)
+        evaluate(truss, paper_psd, fc_hz=144.4, mu=mu)
     with pytest.raises(InputError, match=r'component_mass must be at least 1e-12 x'):
-        evaluate(truss, paper_psd, hard_mounted_frequency_hz=144.4,
+        evaluate(truss, paper_psd, fc_hz=144.4,
                  component_mass=mu * truss.total_mass)
-    with pytest.raises(InputError, match=r'mass_ratio must be at least 1e-12'):
-        sweep_component(truss, paper_psd, fc_hz=[144.4], mu=[0.01, mu], **PLACE)
+    with pytest.raises(InputError, match=r'mu must be at least 1e-12'):
+        sweep_component(truss, paper_psd, PlacementSpec(**PLACE), fc_hz=[144.4], mu=[0.01, mu])
 
 
 def test_eigen_solver_failure_is_an_input_error():
-    with pytest.raises(InputError, match=r'hard_mounted_frequency and component_mass must give '
+    with pytest.raises(InputError, match=r'fc_hz and component_mass must give '
                                          r'a coupled eigenproblem that converges .* f_c 1e\+300'):
-        solve_coupled(np.array([10.0, 20.0]), np.array([1.0, 0.5]), np.ones((2, 1)),
-                      np.ones(1), 1.0, 1e300)
+        CoupledSystem.of(np.array([10.0, 20.0]), np.array([1.0, 0.5]), np.ones((2, 1)),
+                         np.ones(1)).solve(1.0, 1e300)
 
 
 @pytest.mark.parametrize('method', ['modal', 'paper'])
 def test_results_that_overflow_are_refused_naming_the_inputs(truss, paper_psd, method):
-    with pytest.raises(InputError, match=r'hard_mounted_frequency, component_mass and '
+    with pytest.raises(InputError, match=r'fc_hz, component_mass and '
                                          r'damping_ratio must give finite results .*'
                                          r'damping_ratio=\[1e-300\].*(miles_sigma|mean_square) '
                                          r'came out (inf|nan)'):
-        evaluate(truss, paper_psd, hard_mounted_frequency_hz=144.4, mass_ratio=0.01,
+        evaluate(truss, paper_psd, fc_hz=144.4, mu=0.01,
                  damping=1e-300, method=method)
     with pytest.raises(InputError, match=r'fc_hz and mu must give finite results .* '
                                          r'(miles_sigma|sigma) (inf|nan) at fc_hz 144.4 Hz, '
                                          r'mu 0.01'):
-        sweep_component(truss, paper_psd, fc_hz=[144.4], mu=[0.01], damping=1e-300,
-                        method=method, **PLACE)
+        sweep_component(truss, paper_psd, PlacementSpec(damping=1e-300, method=method, **PLACE),
+                        fc_hz=[144.4], mu=[0.01])
 
 
 @pytest.mark.parametrize('psd_name', ['paper', '10:0.01,11:0.01'])
 def test_receptance_refuses_damping_whose_quadrature_would_not_fit(truss, psd_name):
     psd = resolve_psd(psd_name)
     with pytest.raises(InputError, match=r'damping_ratio must be at least') as refused:
-        evaluate(truss, psd, hard_mounted_frequency_hz=144.4, mass_ratio=0.01, damping=1e-7,
+        evaluate(truss, psd, fc_hz=144.4, mu=0.01, damping=1e-7,
                  method='receptance')
     lowest = float(str(refused.value).split('at least ')[1].split()[0])
     assert len(quadrature_grid(psd, lowest)[0]) <= MAX_QUADRATURE_NODES
-    load = evaluate(truss, psd, hard_mounted_frequency_hz=144.4, mass_ratio=0.01,
+    load = evaluate(truss, psd, fc_hz=144.4, mu=0.01,
                     damping=lowest, method='receptance')
     assert np.isfinite(load.sigma)
 
@@ -153,7 +155,7 @@ def test_psd_file_refusal_does_not_echo_the_file(tmp_path):
 def test_a_huge_value_is_not_echoed_whole(truss, paper_psd):
     huge = 'q' * 10**6
     with pytest.raises(InputError) as refused:
-        evaluate(truss, paper_psd, hard_mounted_frequency_hz=144.4, mass_ratio=0.01,
+        evaluate(truss, paper_psd, fc_hz=144.4, mu=0.01,
                  direction=huge)
     message = str(refused.value)
     assert message.startswith("direction must be one of 'x', 'y', 'z', got 'qqq")
@@ -165,7 +167,8 @@ def test_mode_numbers_beyond_int64_are_refused(truss, paper_psd, modes):
     """They raised OverflowError (numpy int conversion): the node's sweep aborted silently."""
     rule = rf'^modes must be 1-based mode numbers from 1 to {MAX_MODE_NUMBERS}, got '
     with pytest.raises(InputError, match=rule):
-        evaluate(truss, paper_psd, hard_mounted_frequency_hz=144.4, mass_ratio=0.01,
+        evaluate(truss, paper_psd, fc_hz=144.4, mu=0.01,
                  modes=modes)
     with pytest.raises(InputError, match=rule):
-        sweep_component(truss, paper_psd, fc_hz=[144.4], mu=[0.01], modes=modes, **PLACE)
+        sweep_component(truss, paper_psd, PlacementSpec(modes=modes, **PLACE), fc_hz=[144.4],
+                        mu=[0.01])

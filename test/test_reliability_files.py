@@ -39,7 +39,9 @@ from ros_support import TIMEOUT_S, Client, Process, node_command, ros_context
 
 from randvib_ros.core.analysis import evaluate_component
 from randvib_ros.core.errors import RandvibWarning
+from randvib_ros.core.placement import PlacementSpec
 from randvib_ros.core.psd import MAX_BREAKPOINT_CHARS, MAX_BREAKPOINTS, preset_psd
+from randvib_ros.core.requests import ComponentSpec
 from randvib_ros.core.units import accel_to_g
 from randvib_ros.io.modal_file import content_hash, model_hash, write_modal_file
 from randvib_ros.io.models import DEFAULT_MODEL, load_model
@@ -126,10 +128,11 @@ def core_sigma_g(model, **fields) -> float:
     """The core's sigma [g] for a request's fields, on the node's default PSD."""
     with warnings.catch_warnings():
         warnings.simplefilter('ignore', RandvibWarning)
-        load = evaluate_component(model, preset_psd('paper'), node_id=fields['node_id'],
-                                  direction=fields['direction'],
-                                  hard_mounted_frequency_hz=fields['hard_mounted_frequency'],
-                                  mass_ratio=fields['mass_ratio'])
+        load = evaluate_component(model, preset_psd('paper'),
+                                  PlacementSpec(node_id=fields['node_id'],
+                                                direction=fields['direction']),
+                                  ComponentSpec(fc_hz=fields['hard_mounted_frequency'],
+                                                mu=fields['mass_ratio']))
     return float(accel_to_g(load.sigma))
 
 

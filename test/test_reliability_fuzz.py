@@ -27,6 +27,8 @@ from ros_support import TIMEOUT_S, Client, Process, node_command, ros_context
 
 from randvib_ros.core.analysis import evaluate_component
 from randvib_ros.core.errors import RandvibWarning
+from randvib_ros.core.placement import PlacementSpec
+from randvib_ros.core.requests import ComponentSpec
 from randvib_ros.core.units import accel_to_g
 from randvib_ros.node.server import RandvibNode, node_executor
 
@@ -206,8 +208,8 @@ def check_still_serving(client, truss, paper_psd) -> None:
     response = client.call(**GOOD)
     with warnings.catch_warnings():
         warnings.simplefilter('ignore', RandvibWarning)
-        load = evaluate_component(truss, paper_psd, node_id=8, direction='x',
-                                  hard_mounted_frequency_hz=144.4, mass_ratio=0.01)
+        load = evaluate_component(truss, paper_psd, PlacementSpec(node_id=8, direction='x'),
+                                  ComponentSpec(fc_hz=144.4, mu=0.01))
     assert response.success and response.sigma_g == pytest.approx(accel_to_g(load.sigma),
                                                                   rel=1e-12)
 

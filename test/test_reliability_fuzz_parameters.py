@@ -30,7 +30,9 @@ from ros_support import TIMEOUT_S, Client, Process, node_command, ros_context
 
 from randvib_ros.core.analysis import evaluate_component
 from randvib_ros.core.errors import RandvibWarning
+from randvib_ros.core.placement import PlacementSpec
 from randvib_ros.core.psd import preset_psd
+from randvib_ros.core.requests import ComponentSpec
 from randvib_ros.core.units import accel_to_g
 from randvib_ros.io import input_files
 from randvib_ros.io.modal_file import write_modal_file
@@ -172,9 +174,10 @@ def context():
 def core_sigma_g() -> float:
     with warnings.catch_warnings():
         warnings.simplefilter('ignore', RandvibWarning)
-        load = evaluate_component(load_model(DEFAULT_MODEL), preset_psd('paper'), node_id=8,
-                                  direction='x', hard_mounted_frequency_hz=144.4,
-                                  mass_ratio=0.01)
+        load = evaluate_component(load_model(DEFAULT_MODEL), preset_psd('paper'),
+                                  PlacementSpec(node_id=8,
+                                                direction='x'), ComponentSpec(fc_hz=144.4,
+                                                                              mu=0.01))
     return float(accel_to_g(load.sigma))
 
 

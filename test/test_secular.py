@@ -5,8 +5,8 @@ from hypothesis import strategies as st
 import numpy as np
 import pytest
 
-from randvib_ros.core.coupled import _dense_solution, solve_coupled
-from randvib_ros.core.placement import resolve_placement
+from randvib_ros.core.coupled import CoupledSystem, _dense_solution
+from randvib_ros.core.placement import PlacementSpec, resolve_placement
 from randvib_ros.core.secular import solve_one
 
 
@@ -91,7 +91,7 @@ def test_a_mode_without_motion_at_the_mount_is_solved_densely():
     # Mode 2 does not move the mount: it needs deflation, and the dense solver answers.
     freq, phi = np.array([10.0, 20.0, 35.0]), np.array([0.4, 0.0, -0.3])
     l_r, t = np.array([[2.0], [1.0], [0.5]]), np.ones(1)
-    modes = solve_coupled(freq, phi, l_r, t, np.array([0.5, 2.0]), np.array([15.0, 20.0]))
+    modes = CoupledSystem.of(freq, phi, l_r, t).solve(np.array([0.5, 2.0]), np.array([15.0, 20.0]))
     values, projected = _dense_solution(freq**2, phi, l_r, np.array([0.5, 2.0]),
                                         np.array([15.0, 20.0]))
     np.testing.assert_allclose(modes.frequencies_hz**2, values, rtol=1e-13)
@@ -101,13 +101,13 @@ def test_a_mode_without_motion_at_the_mount_is_solved_densely():
 
 def test_coupled_solution_equals_the_dense_one_on_the_paper_truss(truss, paper_psd):
     # Products of two projections do not depend on an eigenvector's sign.
-    where = resolve_placement(truss, paper_psd, node_id=8, direction='x')
+    where = resolve_placement(truss, paper_psd, PlacementSpec(node_id=8, direction='x'))
     freq, phi, l_r, t = where.structure
     rng = np.random.default_rng(3)
     mu = np.concatenate([10 ** rng.uniform(-6, 0, 300), np.full(len(freq), 1e-6)])
     fc = np.concatenate([10 ** rng.uniform(0.5, 3.2, 300), freq])       # ... and tuned
     mass = mu * truss.total_mass
-    modes = solve_coupled(freq, phi, l_r, t, mass, fc)
+    modes = CoupledSystem.of(freq, phi, l_r, t).solve(mass, fc)
     values, projected = _dense_solution(freq**2, phi, l_r, mass, fc)
     # A dense solver's eigenvalues are accurate to rounding of the largest one, not each.
     np.testing.assert_allclose(modes.frequencies_hz**2, values, rtol=0,

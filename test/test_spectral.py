@@ -5,17 +5,22 @@ from hypothesis import strategies as st
 import numpy as np
 import pytest
 
-from randvib_ros.core.psd import psd_from_g2
+from randvib_ros.core.psd import PsdSpec, psd_from_g2
 from randvib_ros.core.spectral import (
     MAX_PANELS,
     QUADRATURE_RTOL,
     ModalTransfer,
-    integral_abs2,
     integrate_adaptive,
     moment_rows,
     quadrature_rows,
     spectral_moment,
+    spectral_moments,
 )
+
+
+def integral_abs2(transfer, f_lo, f_hi, order=0):
+    """int f^order |H|^2 df over [f_lo, f_hi] [Hz]: the closed form on a flat unit PSD."""
+    return spectral_moments(transfer, PsdSpec(np.array([f_lo, f_hi]), np.ones(2)), (order,))[0]
 
 
 def sdof_transmissibility(fn, zeta):
@@ -48,10 +53,10 @@ def resonance_edges(transfer, f_lo, f_hi):
 
 def test_white_noise_sdof_closed_form():
     # int_0^inf |T|^2 df = pi f_n (1 + 4 zeta^2) / (4 zeta); the tail above 1e7 f_n is
-    # 4 zeta^2 f_n^2 / f_hi, below 1e-9 relative here.
+    # 4 zeta^2 f_n^2 / f_hi, and the part below 1e-9 f_n about 1e-9 f_n: below 1e-9 relative.
     fn, zeta = 100.0, 0.05
     exact = np.pi * fn * (1 + 4 * zeta**2) / (4 * zeta)
-    got = integral_abs2(sdof_transmissibility(fn, zeta), 0.0, 1e7 * fn)
+    got = integral_abs2(sdof_transmissibility(fn, zeta), 1e-9 * fn, 1e7 * fn)
     assert got == pytest.approx(exact, rel=1e-8)
 
 
@@ -110,12 +115,11 @@ def test_batched_transfers_integrate_element_wise():
 @settings(max_examples=40, deadline=None)
 @given(n_modes=st.integers(1, 5), zeta=st.floats(0.01, 0.3), data=st.data())
 def test_second_moment_closed_form_matches_quadrature(n_modes, zeta, data):
-    from randvib_ros.core.spectral import integral_f2_abs2
-
     transfer = draw_transfer(data, n_modes, zeta, (5.0, 400.0), 5.0)
     edges = resonance_edges(transfer, 1.0, 500.0)
     numeric = integrate_adaptive(lambda f: f**2 * np.abs(transfer(f)) ** 2, edges, rtol=1e-12)
-    assert integral_f2_abs2(transfer, 1.0, 500.0) == pytest.approx(numeric, rel=1e-8, abs=1e-6)
+    assert integral_abs2(transfer, 1.0, 500.0, order=2) == pytest.approx(numeric, rel=1e-8,
+                                                                         abs=1e-6)
 
 
 def test_batch_sharing_its_modes_equals_the_term_by_term_sum():

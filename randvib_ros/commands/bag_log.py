@@ -12,6 +12,7 @@ CSV or JSON for a spreadsheet. None of these imports rclpy; `record` and `replay
 from __future__ import annotations
 
 import csv
+import dataclasses
 from dataclasses import dataclass, field
 import datetime
 import io
@@ -270,7 +271,7 @@ def verify_log(reader: LogReader, sweeps: bool = True, progress=None) -> VerifyR
     from randvib_ros.core.analysis import evaluate_component
     from randvib_ros.core.errors import RandvibWarning
     from randvib_ros.messages.convert import (
-        request_to_kwargs,
+        request_to_specs,
         response_from_error,
         response_from_load,
     )
@@ -307,8 +308,8 @@ def verify_log(reader: LogReader, sweeps: bool = True, progress=None) -> VerifyR
             settings = settings_at.at(stamp)
             try:
                 recomputed = response_from_load(evaluate_component(
-                    settings.model, settings.psd, placements=settings.placements,
-                    **request_to_kwargs(request, settings)))
+                    settings.model, settings.psd, *request_to_specs(request, settings),
+                    placements=settings.placements))
             except RandvibError as exc:
                 recomputed = response_from_error(str(exc))
             logged = decoded.response[0]
@@ -348,8 +349,7 @@ def compared_fields(recomputed, logged) -> tuple[list[str], list[str]]:
 def _verify_sweep(report: VerifyReport, settings, logged, stamp_ns: int) -> None:
     from randvib_interfaces.action import Sweep
 
-    from randvib_ros.core.sweep import sweep_component
-    from randvib_ros.messages.convert import goal_to_kwargs, sweep_result_from_grid
+    from randvib_ros.messages.convert import goal_to_sweep, sweep_result_from_grid
 
     goal = Sweep.Goal(
         node_id=logged.node_id, direction=logged.direction,
@@ -357,18 +357,19 @@ def _verify_sweep(report: VerifyReport, settings, logged, stamp_ns: int) -> None
         fc_hz=[float(v) for v in logged.fc_hz], mu=[float(v) for v in logged.mu],
         damping_ratio=float(logged.damping_ratio),
         modes=','.join(str(int(m)) for m in logged.modes_used), method=logged.method)
-    kwargs = goal_to_kwargs(goal, settings)
-    kwargs['max_points'] = max(kwargs['max_points'], len(logged.fc_hz) * len(logged.mu))
+    call = goal_to_sweep(goal, settings)
+    call = dataclasses.replace(call, max_points=max(call.max_points,
+                                                    len(logged.fc_hz) * len(logged.mu)))
     report.sweeps += 1
     where = f'sweep {report.sweeps} at {stamp_ns / 1e9:.6f} s'
     try:
-        grid = sweep_component(settings.model, settings.psd, **kwargs)
+        grid = call.run(settings.model, settings.psd)
     except RandvibError as exc:
         report.notes.append(f'{where}: cannot be recomputed now: {exc}')
         for name in SWEEP_FIELDS:
             _note(report.sweep, name, 0.0, [0.0, 0.0], where)
         return
-    recomputed = sweep_result_from_grid(grid, goal, kwargs, settings.model.source)
+    recomputed = sweep_result_from_grid(grid, goal, call, settings.model.source)
     for name in SWEEP_FIELDS:
         _note(report.sweep, name, getattr(logged, name), getattr(recomputed, name), where)
 

@@ -38,8 +38,9 @@ from randvib_ros.core.errors import (
 )
 from randvib_ros.core.methods import METHODS, method_list
 from randvib_ros.core.modal import parse_mode_spec
-from randvib_ros.core.placement import resolve_placement
+from randvib_ros.core.placement import PlacementSpec, resolve_placement
 from randvib_ros.core.psd import psd_from_g2
+from randvib_ros.core.requests import ComponentSpec
 from randvib_ros.core.sweep import sweep_component
 from randvib_ros.core.units import DIRECTIONS, STANDARD_GRAVITY
 from randvib_ros.io.models import DEFAULT_MODEL, cutoff_for_psd, load_model
@@ -302,10 +303,12 @@ def _options(args) -> dict:
                 method=args.method)
 
 
-def _request(args) -> dict:
-    """Placement keywords (node, direction, excitation, options) of a command line."""
-    return dict(node_id=args.node, direction=args.direction, excitation=args.excitation,
-                **_options(args))
+def _placement(args, node_id=None, direction=None, excitation=None) -> PlacementSpec:
+    """The placement of a command line (node, direction, excitation as given, or these)."""
+    return PlacementSpec(node_id=args.node if node_id is None else node_id,
+                         direction=direction or args.direction,
+                         excitation=args.excitation if excitation is None else excitation,
+                         **_options(args))
 
 
 def _single_mass(args) -> dict:
@@ -355,9 +358,8 @@ def _inputs(args, model, psd, placement=None, **extra) -> dict:
 def _masses_of(masses, ratios) -> dict:
     """The component part of the inputs: masses [kg] and mass ratios [-], numbers or lists."""
     if np.ndim(masses) == 0:
-        return {'component_mass_kg': float(masses), 'mass_ratio': float(ratios)}
-    return {'component_mass_kg': [float(m) for m in masses],
-            'mass_ratio': [float(r) for r in ratios]}
+        return {'component_mass_kg': float(masses), 'mu': float(ratios)}
+    return {'component_mass_kg': [float(m) for m in masses], 'mu': [float(r) for r in ratios]}
 
 
 @contextlib.contextmanager
@@ -402,14 +404,12 @@ def run_evaluate(args) -> int:
     if args.test_spec:
         require(2 <= args.test_spec <= TEST_SPEC_MAX_BREAKPOINTS, 'test_spec',
                 f'be from 2 to {TEST_SPEC_MAX_BREAKPOINTS} breakpoints [-]', args.test_spec)
-    masses = {'component_mass': _one(args.mass, 'mass')} if args.mass else {
-        'mass_ratio': _one(args.mu, 'mu')}
-    load = evaluate_component(model, psd, hard_mounted_frequency_hz=float(fc[0]),
-                              duration_s=args.duration, **masses, **_request(args))
+    load = evaluate_component(model, psd, _placement(args),
+                              ComponentSpec(fc_hz=float(fc[0]), **_single_mass(args)),
+                              duration_s=args.duration)
     case = load.case
     inputs = _inputs(args, model, psd, case.placement, component={
-        **_masses_of(case.component_mass, case.mass_ratio),
-        'hard_mounted_frequency_hz': case.fc_hz})
+        **_masses_of(case.component_mass, case.mu), 'fc_hz': case.fc_hz})
     data = {'inputs': inputs, **load_to_dict(load)}
     derived = None
     if args.test_spec:
@@ -462,9 +462,9 @@ def run_sweep(args) -> int:
     fc = parse_float_list(args.fc, 'fc')
     notes: list[str] = []
     with _warnings_to(notes), ProgressBar('sweep', quiet=args.quiet) as bar:
-        grid = sweep_component(model, psd, fc_hz=fc, progress=bar, **_many_masses(args),
-                               **_request(args))
-    placement = resolve_placement(model, psd, **_request(args))
+        grid = sweep_component(model, psd, _placement(args), fc_hz=fc, progress=bar,
+                               **_many_masses(args))
+    placement = resolve_placement(model, psd, _placement(args))
     inputs = _inputs(args, model, psd, placement, component={
         **_masses_of(grid.component_mass, grid.mu),
         'fc_hz': {'count': len(fc), 'min': float(fc.min()), 'max': float(fc.max())}})
@@ -526,13 +526,12 @@ def run_envelope(args) -> int:
     notes: list[str] = []
     results = []
     for case in cases:
-        placement = dict(node_id=case['node_id'], direction=case['direction'],
-                         excitation=case['excitation'], **_options(args))
+        placement = _placement(args, case['node_id'], case['direction'], case['excitation'])
         with _warnings_to(notes), ProgressBar('envelope', quiet=args.quiet) as bar:
-            curve = mass_acceleration_curve(model, psd, fc_bounds_hz=bounds, progress=bar,
-                                            **_many_masses(args), **placement)
-        where = resolve_placement(model, psd, **placement)
-        inputs = _inputs(args, model, psd, where, component=_masses_of(
+            curve = mass_acceleration_curve(model, psd, placement, fc_bounds_hz=bounds,
+                                            progress=bar, **_many_masses(args))
+        resolved = resolve_placement(model, psd, placement)
+        inputs = _inputs(args, model, psd, resolved, component=_masses_of(
             curve.component_mass, curve.mu), fc_range_hz=curve.fc_bounds_hz)
         results.append((case['label'], curve, inputs))
     if args.csv:
@@ -602,9 +601,9 @@ def run_tune(args) -> int:
     bounds = _fc_bounds(args, psd)
     notes: list[str] = []
     with _warnings_to(notes):
-        tuning = tune_connection(model, psd, fc_bounds_hz=bounds, allowable=allowable,
-                                 **_single_mass(args), **_request(args))
-    placement = resolve_placement(model, psd, **_request(args))
+        tuning = tune_connection(model, psd, _placement(args), fc_bounds_hz=bounds,
+                                 allowable=allowable, **_single_mass(args))
+    placement = resolve_placement(model, psd, _placement(args))
     mass = tuning.component_mass
     inputs = _inputs(args, model, psd, placement, component=_masses_of(
         mass, mass / model.total_mass), fc_range_hz=bounds)

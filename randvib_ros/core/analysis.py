@@ -13,9 +13,9 @@ from randvib_ros.core.errors import InputError, RandvibWarning, require, show
 from randvib_ros.core.estimates import expected_peak_factor, miles_rms
 from randvib_ros.core.methods import method_named
 from randvib_ros.core.modal import ModalModel
-from randvib_ros.core.placement import PlacementCache, resolve_placement
+from randvib_ros.core.placement import PlacementCache, PlacementSpec, resolve_placement
 from randvib_ros.core.psd import PsdSpec
-from randvib_ros.core.requests import ComponentCase, check_grid, component_case
+from randvib_ros.core.requests import ComponentCase, ComponentSpec, check_grid, component_case
 from randvib_ros.core.spectral import response_psd
 
 DEFAULT_DURATION_S = 120.0
@@ -102,27 +102,17 @@ class ComponentLoad:
         """1-based structure modes kept."""
         return self.case.selection.numbers
 
-PLACEMENT_FIELDS = ('node_id', 'direction', 'excitation', 'damping', 'modes', 'method')
-"""Request fields that `resolve_placement` takes (the rest describe the component)."""
+
+def resolve_case(model: ModalModel, psd: PsdSpec, placement: PlacementSpec,
+                 component: ComponentSpec) -> tuple[ComponentCase, list[str]]:
+    """Validate a one-component request against the model; return the case and its warnings."""
+    return component_case(model, psd, resolve_placement(model, psd, placement), component)
 
 
-def resolve_case(model: ModalModel, psd: PsdSpec, *, hard_mounted_frequency_hz: float,
-                 component_mass: float | None = None, mass_ratio: float | None = None,
-                 **placement) -> tuple[ComponentCase, list[str]]:
-    """
-    Validate a one-component request against the model; return the case and its warnings.
-
-    `placement` holds node_id, direction, excitation, damping, modes and method (see
-    `resolve_placement`); the component is checked by `validate_components`.
-    """
-    return component_case(model, psd, resolve_placement(model, psd, **placement),
-                          hard_mounted_frequency_hz=hard_mounted_frequency_hz,
-                          component_mass=component_mass, mass_ratio=mass_ratio)
-
-
-def evaluate_component(model: ModalModel, psd: PsdSpec, *, freq_hz=None,
+def evaluate_component(model: ModalModel, psd: PsdSpec, placement: PlacementSpec,
+                       component: ComponentSpec, *, freq_hz=None,
                        duration_s: float = DEFAULT_DURATION_S,
-                       placements: PlacementCache | None = None, **request) -> ComponentLoad:
+                       placements: PlacementCache | None = None) -> ComponentLoad:
     """
     Acceleration of a component on the structure under a base random vibration.
 
@@ -132,6 +122,10 @@ def evaluate_component(model: ModalModel, psd: PsdSpec, *, freq_hz=None,
         The structure's fixed-base modes.
     psd : PsdSpec
         Base acceleration PSD [(m/s^2)^2/Hz].
+    placement : PlacementSpec
+        Node, direction, excitation, damping, modes and method.
+    component : ComponentSpec
+        f_c [Hz] and the mass [kg] or mass ratio [-].
     freq_hz : (n,) float, optional
         Output grid for the PSD arrays [Hz]; default `default_output_grid`. RMS values never
         depend on it (they are integrated exactly).
@@ -140,9 +134,6 @@ def evaluate_component(model: ModalModel, psd: PsdSpec, *, freq_hz=None,
     placements : PlacementCache, optional
         Placements of this model and PSD already resolved (a server answering many requests
         keeps one); without it the placement is resolved for this call only.
-    **request
-        node_id, direction, hard_mounted_frequency_hz, component_mass or mass_ratio,
-        excitation, damping, modes, method: see `resolve_case`.
 
     Returns
     -------
@@ -153,9 +144,8 @@ def evaluate_component(model: ModalModel, psd: PsdSpec, *, freq_hz=None,
         placements = PlacementCache(model, psd, capacity=1)
     require(placements.model is model and placements.psd is psd, 'placements',
             'belong to the model and PSD evaluated', 'a cache of another model or PSD')
-    where, bare = placements.resolve(**{k: request.pop(k) for k in PLACEMENT_FIELDS
-                                        if k in request})
-    case, notes = component_case(model, psd, where, **request)
+    resolved, bare = placements.resolve(placement)
+    case, notes = component_case(model, psd, resolved, component)
     fc = case.fc_hz
     if freq_hz is None:
         grid, input_psd = placements.freq_hz, placements.input_psd
@@ -222,11 +212,10 @@ def _require_solvable(case: ComponentCase, **results) -> None:
         value = np.atleast_1d(np.asarray(value, dtype=float))
         bad = ~np.isfinite(value) | ((value < 0) if square else False)
         if bad.any():
-            where = {'hard_mounted_frequency': case.fc_hz,
-                     'component_mass': case.component_mass,
-                     'damping_ratio': case.damping.ratio.tolist()[:3]}
-            raise InputError(f'hard_mounted_frequency, component_mass and damping_ratio must '
-                             f'give finite results in double precision, got {show(where)} '
+            inputs = {'fc_hz': case.fc_hz, 'component_mass': case.component_mass,
+                      'damping_ratio': case.damping.ratio.tolist()[:3]}
+            raise InputError(f'fc_hz, component_mass and damping_ratio must give finite results '
+                             f'in double precision, got {show(inputs)} '
                              f'({name} came out {value[bad][0]:g})')
 
 

@@ -66,59 +66,13 @@ class CoupledModes:
         return self.delta_shapes[..., None, :] * self.participation
 
 
-def solve_coupled(structure_freq_hz: np.ndarray, mount_shapes: np.ndarray,
-                  participation: np.ndarray, rigid_motion: np.ndarray,
-                  component_mass, component_freq_hz) -> CoupledModes:
-    """
-    Solve the coupled eigenproblem of Eq. 12 and the factors of Eq. 17 for many components.
-
-    Parameters
-    ----------
-    structure_freq_hz : (N,) float
-        Kept fixed-base frequencies of the structure [Hz].
-    mount_shapes : (N,) float
-        Their mass-normalised shapes at the mounting DOF phi [kg^-1/2].
-    participation : (N, n_inputs) float
-        Their participation factors along each input direction, l R [kg^1/2].
-    rigid_motion : (n_inputs,) float
-        Rigid-body motion of the mounting DOF per unit base motion, t [-].
-    component_mass : float or (P,) float
-        m_c [kg], positive.
-    component_freq_hz : float or (P,) float
-        Hard-mounted natural frequencies f_c [Hz], broadcast against `component_mass`.
-
-    Returns
-    -------
-    CoupledModes
-        With a leading batch axis of the broadcast shape of the two component arrays.
-
-    Notes
-    -----
-    Eq. 12's mass matrix is I (+) 0 plus m_c v v^T with v = (phi, 1): in the coordinates
-    (q, s) with s = sqrt(m_c) (phi^T q + delta), the component's absolute displacement
-    relative to the base scaled by sqrt(m_c), the mass matrix is the identity and the
-    stiffness is
-
-        diag(Lambda, 0) + w_c^2 u u^T,  u = (sqrt(m_c) phi, -1),
-
-    a diagonal-plus-rank-one matrix, solved by its secular equation
-    (`randvib_ros.core.secular`); the few matrices that would need deflation (a mode with no
-    motion at the mount, repeated structure frequencies) go to a dense symmetric solver.
-    Back in Eq. 12's coordinates, Psi_q = V_q, Psi_N+1 = V_s / sqrt(m_c) - phi^T V_q and
-    L_j = -(V_q,j^T l R + sqrt(m_c) t V_s,j).
-
-    """
-    return CoupledSystem.of(structure_freq_hz, mount_shapes, participation,
-                            rigid_motion).solve(component_mass, component_freq_hz)
-
-
 @dataclass(frozen=True)
 class CoupledSystem:
     """
     The structure's side of Eq. 12 at one mounting DOF, in the secular solver's form.
 
     Formed once per mounting DOF (`of`) and shared by every component placed there
-    (`solve`, see `solve_coupled`).
+    (`solve`).
 
     Attributes
     ----------
@@ -158,9 +112,39 @@ class CoupledSystem:
         return cls(lam, phi, participation, np.ascontiguousarray(rigid_motion, float),
                    np.concatenate([[0.0], lam[order]]), projections)
 
-    def solve(self, component_mass, component_freq_hz) -> CoupledModes:
-        """`solve_coupled` for components m_c [kg] with f_c [Hz] (broadcast together)."""
-        mass, fc = np.asarray(component_mass, float), np.asarray(component_freq_hz, float)
+    def solve(self, component_mass, fc_hz) -> CoupledModes:
+        """
+        Solve Eq. 12's coupled eigenproblem and Eq. 17's factors for many components.
+
+        Parameters
+        ----------
+        component_mass : float or (P,) float
+            m_c [kg], positive.
+        fc_hz : float or (P,) float
+            Hard-mounted natural frequencies f_c [Hz], broadcast against `component_mass`.
+
+        Returns
+        -------
+        CoupledModes
+            With a leading batch axis of the broadcast shape of the two component arrays.
+
+        Notes
+        -----
+        Eq. 12's mass matrix is I (+) 0 plus m_c v v^T with v = (phi, 1): in the coordinates
+        (q, s) with s = sqrt(m_c) (phi^T q + delta), the component's absolute displacement
+        relative to the base scaled by sqrt(m_c), the mass matrix is the identity and the
+        stiffness is
+
+            diag(Lambda, 0) + w_c^2 u u^T,  u = (sqrt(m_c) phi, -1),
+
+        a diagonal-plus-rank-one matrix, solved by its secular equation
+        (`randvib_ros.core.secular`); the few matrices that would need deflation (a mode with no
+        motion at the mount, repeated structure frequencies) go to a dense symmetric solver.
+        Back in Eq. 12's coordinates, Psi_q = V_q, Psi_N+1 = V_s / sqrt(m_c) - phi^T V_q and
+        L_j = -(V_q,j^T l R + sqrt(m_c) t V_s,j).
+
+        """
+        mass, fc = np.asarray(component_mass, float), np.asarray(fc_hz, float)
         if mass.shape != fc.shape:
             mass, fc = np.broadcast_arrays(mass, fc)
         shape = mass.shape
@@ -188,7 +172,7 @@ def _fields_of_one(values, projected, mass, rigid, freq, participation, mount, d
     """
     One component's CoupledModes fields from its eigenvalues [Hz^2] and projections.
 
-    projected rows: V_s, phi^T V_q, then V_q^T l R per input (see `solve_coupled`).
+    projected rows: V_s, phi^T V_q, then V_q^T l R per input (see `CoupledSystem.solve`).
     """
     root_m = np.sqrt(mass)
     for j in range(len(values)):
@@ -244,7 +228,7 @@ def _coupled_batch(diagonal, projections, rigid, mass, fc):
 def _dense_solution(lam: np.ndarray, phi: np.ndarray, participation: np.ndarray,
                     mass: np.ndarray, fc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """
-    `solve_coupled`'s eigenvalues and projections by a dense eigen-solution of each matrix.
+    `CoupledSystem.solve`'s eigenvalues and projections by a dense eigen-solution of each matrix.
 
     Returns eigenvalues [Hz^2] (P, N+1) and projections (V_s, phi^T V_q, V_q^T l R)
     (P, 2 + n_inputs, N+1).
@@ -259,7 +243,7 @@ def _dense_solution(lam: np.ndarray, phi: np.ndarray, participation: np.ndarray,
     try:
         eigenvalues, vectors = np.linalg.eigh(stiffness)
     except np.linalg.LinAlgError:
-        raise InputError('hard_mounted_frequency and component_mass must give a coupled '
+        raise InputError('fc_hz and component_mass must give a coupled '
                          'eigenproblem that converges in double precision, got f_c '
                          f'{_span(fc)} Hz, m_c {_span(mass)} kg') from None
     v_q = vectors[:, :n, :]
@@ -275,7 +259,7 @@ def _span(values: np.ndarray) -> str:
 
 
 def component_transfer(modes: CoupledModes, damping: Damping, as_printed: bool,
-                       component_freq_hz) -> ModalTransfer:
+                       fc_hz) -> ModalTransfer:
     """
     Absolute accelerations of the component and of its mount per unit base acceleration.
 
@@ -288,7 +272,7 @@ def component_transfer(modes: CoupledModes, damping: Damping, as_printed: bool,
     as_printed : bool
         False: the 'modal' method's accelerations; True: the 'paper' method's, Eqs. 20 and 25
         as printed (see `randvib_ros.core.methods`).
-    component_freq_hz : float or B-shaped float
+    fc_hz : float or B-shaped float
         f_c [Hz] of each component ('paper' uses it for the component's dashpot).
 
     Returns
@@ -309,7 +293,7 @@ def component_transfer(modes: CoupledModes, damping: Damping, as_printed: bool,
 
     """
     batch, (n_inputs, modes_count) = modes.participation.shape[:-2], modes.participation.shape[-2:]
-    fc = np.broadcast_to(np.asarray(component_freq_hz, float), batch)
+    fc = np.broadcast_to(np.asarray(fc_hz, float), batch)
     paper = bool(as_printed)
     constant, numerators = _pair_numerators(
         np.ascontiguousarray(modes.participation).reshape(-1, n_inputs, modes_count),
@@ -356,12 +340,12 @@ def _pair_numerators(participation, mount, delta, rigid, fc, zeta_c, paper):
 
 
 def flat_psd_response(system: CoupledSystem, damping: Damping, as_printed: bool,
-                      component_mass: float, component_freq_hz: float, flat_segments: tuple,
+                      component_mass: float, fc_hz: float, flat_segments: tuple,
                       grid: np.ndarray, input_psd: np.ndarray) -> tuple | None:
     """
     One component's response on a PSD of flat segments, in two compiled calls.
 
-    The same kernels as `solve_coupled`, `component_transfer` and their moments and PSDs,
+    The same kernels as `CoupledSystem.solve`, `component_transfer` and their moments and PSDs,
     without the arrays in between: the answer is the same to the last bit.
 
     Parameters
@@ -372,7 +356,7 @@ def flat_psd_response(system: CoupledSystem, damping: Damping, as_printed: bool,
         Modal damping.
     as_printed : bool
         The 'paper' method's accelerations, else the 'modal' method's (`component_transfer`).
-    component_mass, component_freq_hz : float
+    component_mass, fc_hz : float
         m_c [kg] and f_c [Hz].
     flat_segments : (f_lo, f_hi, level)
         The PSD's segments: ends [Hz] and levels [(m/s^2)^2/Hz] (`PsdSpec.flat_segments`).
@@ -387,7 +371,7 @@ def flat_psd_response(system: CoupledSystem, damping: Damping, as_printed: bool,
         None when the coupled matrix needs the dense solver.
 
     """
-    mass, fc = np.array([component_mass], float), np.array([component_freq_hz], float)
+    mass, fc = np.array([component_mass], float), np.array([fc_hz], float)
     freq, participation, mount, delta, solved = _coupled_batch(
         system.diagonal, system.projections, system.rigid_motion, mass, fc)
     if not solved[0]:

@@ -7,15 +7,18 @@ and a test specification for the component.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 import warnings
 
 import numpy as np
 
+from randvib_ros.core.damping import DEFAULT_DAMPING_RATIO
 from randvib_ros.core.errors import RandvibWarning, require
 from randvib_ros.core.estimates import LightComponentAsymptote, light_component_asymptote
+from randvib_ros.core.methods import DEFAULT_METHOD
 from randvib_ros.core.modal import ModalModel
-from randvib_ros.core.placement import Placement, resolve_placement
+from randvib_ros.core.placement import Placement, PlacementSpec, resolve_placement
 from randvib_ros.core.psd import OCTAVE_DB, PsdSpec, psd_from_g2
 from randvib_ros.core.requests import validate_components
 from randvib_ros.core.sweep import (
@@ -57,8 +60,8 @@ def fc_band_note(bounds_hz: tuple[float, float], psd: PsdSpec) -> str:
     (f_lo, f_hi), (band_lo, band_hi) = bounds_hz, psd.band_hz
     if band_lo <= f_lo and f_hi <= band_hi:
         return ''
-    where = ('lies outside' if f_hi < band_lo or f_lo > band_hi else 'reaches outside')
-    return (f'fc range {f_lo:g}-{f_hi:g} Hz {where} the PSD band {band_lo:g}-{band_hi:g} Hz: '
+    extent = ('lies outside' if f_hi < band_lo or f_lo > band_hi else 'reaches outside')
+    return (f'fc range {f_lo:g}-{f_hi:g} Hz {extent} the PSD band {band_lo:g}-{band_hi:g} Hz: '
             "Miles' estimate is zero there")
 
 
@@ -112,10 +115,10 @@ class MassAccelerationCurve:
         return self.miles_sigma > 0
 
 
-def mass_acceleration_curve(model: ModalModel, psd: PsdSpec, *, mu=None, component_mass=None,
+def mass_acceleration_curve(model: ModalModel, psd: PsdSpec, placement: PlacementSpec, *,
+                            mu=None, component_mass=None,
                             fc_bounds_hz: tuple[float, float] | None = None,
-                            progress: Progress | None = None,
-                            **placement) -> MassAccelerationCurve:
+                            progress: Progress | None = None) -> MassAccelerationCurve:
     """
     Envelope of sigma over f_c for each mass, its mu -> 0 limit and Miles' line.
 
@@ -123,62 +126,62 @@ def mass_acceleration_curve(model: ModalModel, psd: PsdSpec, *, mu=None, compone
     ----------
     model, psd
         Structure and base input [(m/s^2)^2/Hz].
+    placement : PlacementSpec
+        Node, direction, excitation, damping, modes and method.
     mu, component_mass : sequence of float
         Mass ratios [-] or masses [kg], exactly one of the two.
     fc_bounds_hz : (float, float), optional
         f_c range searched [Hz]; default the PSD band.
     progress : callable(done, total) -> bool, optional
         Called as the f_c grid is evaluated (see `sweep.component_mean_squares`).
-    **placement
-        node_id, direction, excitation, damping, modes, method.
 
     """
-    where = resolve_placement(model, psd, **placement)
+    resolved = resolve_placement(model, psd, placement)
     masses, ratios, _, _ = validate_components(
-        model, psd, hard_mounted_frequency_hz=psd.band_hz[0],
+        model, psd, fc_hz=psd.band_hz[0],
         component_mass=None if component_mass is None else np.atleast_1d(component_mass),
-        mass_ratio=None if mu is None else np.atleast_1d(mu))
+        mu=None if mu is None else np.atleast_1d(mu))
     grid = fc_search_grid(model, psd, fc_bounds_hz)
     # The last row is the mu -> 0 limit: a massless component does not load the structure.
-    sigma, fc = envelope_over_fc(where, psd, np.r_[masses, 0.0], grid, progress)
-    asymptote = dominant_mode_asymptote(model, psd, where)
+    sigma, fc = envelope_over_fc(resolved, psd, np.r_[masses, 0.0], grid, progress)
+    asymptote = dominant_mode_asymptote(model, psd, resolved)
     if asymptote is not None and not grid[0] <= model.frequencies_hz[
             asymptote.mode_number - 1] <= grid[-1]:
         asymptote = None                # a light component tuned to a mode outside the range
     return MassAccelerationCurve(
         mu=ratios, component_mass=masses, sigma=sigma[:-1], fc_hz=fc[:-1],
-        miles_sigma=float(miles_sigmas(where, psd, grid).max()),
+        miles_sigma=float(miles_sigmas(resolved, psd, grid).max()),
         limit_sigma=float(sigma[-1]), limit_fc_hz=float(fc[-1]), asymptote=asymptote,
         fc_bounds_hz=(float(grid[0]), float(grid[-1])))
 
 
-def envelope_over_fc(where: Placement, psd: PsdSpec, component_mass: np.ndarray,
+def envelope_over_fc(placement: Placement, psd: PsdSpec, component_mass: np.ndarray,
                      fc_grid: np.ndarray, progress: Progress | None = None,
                      ) -> tuple[np.ndarray, np.ndarray]:
     """Max over f_c of sigma [m/s^2] and its f_c [Hz] per mass [kg]: grid, then refinement."""
-    sigma_grid = np.sqrt(component_mean_squares(where, psd, np.repeat(component_mass,
+    sigma_grid = np.sqrt(component_mean_squares(placement, psd, np.repeat(component_mass,
                                                                      len(fc_grid)),
                                                 np.tile(fc_grid, len(component_mass)),
                                                 progress))
-    sigma_of = sigma_function(where, psd)
+    sigma_of = sigma_function(placement, psd)
     return refine_maxima(sigma_of, component_mass, fc_grid,
                          sigma_grid.reshape(len(component_mass), len(fc_grid)))
 
 
 def dominant_mode_asymptote(model: ModalModel, psd: PsdSpec,
-                            where: Placement) -> LightComponentAsymptote | None:
+                            placement: Placement) -> LightComponentAsymptote | None:
     """Sec. III.B's estimate from the mode of largest effective mass along the input."""
-    if len(where.rigid_motion) != 1:
+    if len(placement.rigid_motion) != 1:
         return None
-    keep = where.selection.indices
-    participation = where.participation[:, 0]
+    keep = placement.selection.indices
+    participation = placement.participation[:, 0]
     k = int(np.argmax(participation**2))
-    f1 = float(where.structure_freq_hz[k])
+    f1 = float(placement.structure_freq_hz[k])
     level = float(psd(f1))
     if level <= 0:
         return None
-    return light_component_asymptote(f1, float(where.mount_shapes[k]), float(participation[k]),
-                                     level, float(where.damping.at(f1)), int(keep[k]) + 1)
+    return light_component_asymptote(f1, float(placement.mount_shapes[k]), float(participation[k]),
+                                     level, float(placement.damping.at(f1)), int(keep[k]) + 1)
 
 
 @dataclass(frozen=True)
@@ -209,8 +212,9 @@ class MountingRank:
 
 
 def rank_mountings(model: ModalModel, psd: PsdSpec, *, mu=None, component_mass=None,
-                   excitation: str | None = None, fc_bounds_hz=None,
-                   progress: Progress | None = None, **options) -> list[MountingRank]:
+                   excitation: str | None = None, damping=DEFAULT_DAMPING_RATIO,
+                   modes: str | Sequence[int] = 'all', method: str = DEFAULT_METHOD,
+                   fc_bounds_hz=None, progress: Progress | None = None) -> list[MountingRank]:
     """
     Every free node and direction of the model by its envelope, worst first.
 
@@ -222,26 +226,26 @@ def rank_mountings(model: ModalModel, psd: PsdSpec, *, mu=None, component_mass=N
         The component's mass ratio [-] or mass [kg].
     excitation : str, optional
         Base input direction for every position; default: along each position's direction.
+    damping, modes, method
+        As in `PlacementSpec`, for every position.
     fc_bounds_hz : (float, float), optional
         f_c range searched [Hz].
     progress : callable(done, total) -> bool, optional
         Called after each position; returning False raises `SweepCancelled`.
-    **options
-        damping, modes, method.
 
     """
     require((mu is None) != (component_mass is None), 'mu or component_mass',
             'be given, exactly one of the two', {'mu': mu, 'component_mass': component_mass})
-    masses, _, _, _ = validate_components(model, psd, hard_mounted_frequency_hz=psd.band_hz[0],
-                                          component_mass=component_mass, mass_ratio=mu)
+    masses, _, _, _ = validate_components(model, psd, fc_hz=psd.band_hz[0],
+                                          component_mass=component_mass, mu=mu)
     grid = fc_search_grid(model, psd, fc_bounds_hz)
     rows = []
     total = len(model.dof_node_ids)
     for dof_node, axis in zip(model.dof_node_ids, model.dof_axes):
         direction = DIRECTIONS[int(axis)]
-        where = resolve_placement(model, psd, node_id=int(dof_node), direction=direction,
-                                  excitation=excitation or direction, **options)
-        sigma, fc = envelope_over_fc(where, psd, np.atleast_1d(masses), grid)
+        placement = resolve_placement(model, psd, PlacementSpec(
+            int(dof_node), direction, excitation or direction, damping, modes, method))
+        sigma, fc = envelope_over_fc(placement, psd, np.atleast_1d(masses), grid)
         rows.append(MountingRank(int(dof_node), direction, excitation or direction,
                                  float(sigma[0]), float(fc[0])))
         if progress is not None and progress(len(rows), total) is False:
@@ -309,9 +313,9 @@ class Tuning:
         return None
 
 
-def tune_connection(model: ModalModel, psd: PsdSpec, *, fc_bounds_hz: tuple[float, float],
-                    mu=None, component_mass=None, allowable: float | None = None,
-                    **placement) -> Tuning:
+def tune_connection(model: ModalModel, psd: PsdSpec, placement: PlacementSpec, *,
+                    fc_bounds_hz: tuple[float, float], mu=None, component_mass=None,
+                    allowable: float | None = None) -> Tuning:
     """
     The f_c (connection stiffness) minimising sigma within bounds, and the f_c ranges to avoid.
 
@@ -319,22 +323,22 @@ def tune_connection(model: ModalModel, psd: PsdSpec, *, fc_bounds_hz: tuple[floa
     ----------
     model, psd
         Structure and base input.
+    placement : PlacementSpec
+        Node, direction, excitation, damping, modes and method.
     fc_bounds_hz : (float, float)
         Range of f_c the design allows [Hz].
     mu, component_mass : float
         The component's mass ratio [-] or mass [kg].
     allowable : float, optional
         sigma to stay below [m/s^2]; default half the largest sigma in the bounds.
-    **placement
-        node_id, direction, excitation, damping, modes, method.
 
     """
-    where = resolve_placement(model, psd, **placement)
-    masses, _, _, _ = validate_components(model, psd, hard_mounted_frequency_hz=fc_bounds_hz[0],
-                                          component_mass=component_mass, mass_ratio=mu)
+    resolved = resolve_placement(model, psd, placement)
+    masses, _, _, _ = validate_components(model, psd, fc_hz=fc_bounds_hz[0],
+                                          component_mass=component_mass, mu=mu)
     mass = float(masses)
     grid = fc_search_grid(model, psd, fc_bounds_hz, points_per_octave=48)
-    sigma_of = sigma_function(where, psd)
+    sigma_of = sigma_function(resolved, psd)
     sigma = sigma_of(np.full(len(grid), mass), grid)
     # The minimum of sigma is the maximum of -sigma.
     neg_sigma, best_fc = refine_maxima(lambda m, f: -sigma_of(m, f), np.array([mass]), grid,

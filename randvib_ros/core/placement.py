@@ -30,8 +30,37 @@ POINTS_PER_OCTAVE = 48
 
 
 @dataclass(frozen=True)
+class PlacementSpec:
+    """
+    Where a component sits and how the structure is excited, as asked.
+
+    Attributes
+    ----------
+    node_id : int
+        Structure node carrying the component.
+    direction : str
+        Component direction, 'x', 'y' or 'z'.
+    excitation : str or sequence, optional
+        Base input direction(s) (`randvib_ros.core.excitation.parse_excitation`); default
+        along `direction`.
+    damping : float, Damping or table
+        Modal damping ratio [-] (`randvib_ros.core.damping.as_damping`).
+    modes : str or sequence of int
+        Structure modes kept, 'all', 'auto', 'N', '1-6,9' or 1-based numbers.
+    method : str
+        A name in `randvib_ros.core.methods.REGISTRY`.
+
+    """
+
+    node_id: int
+    direction: str
+    excitation: object = None
+    damping: object = DEFAULT_DAMPING_RATIO
+    modes: str | Sequence[int] = 'all'
+    method: str = DEFAULT_METHOD
 
 
+@dataclass(frozen=True)
 class Placement:
     """
     Where and how components are evaluated: one node and direction of one structure.
@@ -94,27 +123,22 @@ def default_output_grid(psd: PsdSpec) -> np.ndarray:
     return np.geomspace(f_lo, f_hi, count)
 
 
-def resolve_placement(model: ModalModel, psd: PsdSpec, *, node_id: int, direction: str,
-                      excitation=None, damping=DEFAULT_DAMPING_RATIO,
-                      modes: str | Sequence[int] = 'all',
-                      method: str = DEFAULT_METHOD) -> Placement:
-    """Validate a node, direction, excitation, damping, mode selection and method."""
-    axis = parse_axis(direction)
-    dof = model.dof_index(int(node_id), axis)
-    inputs = parse_excitation(excitation, axis, model.axes)
-    method_named(method)
-    selection = select_modes(model, modes, axis, inputs, psd.band_hz[1])
+def resolve_placement(model: ModalModel, psd: PsdSpec, spec: PlacementSpec) -> Placement:
+    """Validate a placement's node, direction, excitation, damping, modes and method."""
+    axis = parse_axis(spec.direction)
+    dof = model.dof_index(int(spec.node_id), axis)
+    inputs = parse_excitation(spec.excitation, axis, model.axes)
+    method_named(spec.method)
+    selection = select_modes(model, spec.modes, axis, inputs, psd.band_hz[1])
     keep = selection.indices
     return Placement(
-        node_id=int(node_id), axis=axis, dof=dof, excitation=inputs,
-        damping=as_damping(damping), selection=selection, method=method,
+        node_id=int(spec.node_id), axis=axis, dof=dof, excitation=inputs,
+        damping=as_damping(spec.damping), selection=selection, method=spec.method,
         structure_freq_hz=model.frequencies_hz[keep], mount_shapes=model.shapes[dof, keep],
         participation=model.participation[keep] @ inputs.T, rigid_motion=inputs[:, axis])
 
 
 @dataclass(frozen=True)
-
-
 class BareResponse:
     """
     The mounting DOF of the bare structure (no component) under the PSD.
@@ -158,17 +182,17 @@ class PlacementCache:
         self._entries: OrderedDict = OrderedDict()
         self._lock = threading.Lock()
 
-    def resolve(self, **placement) -> tuple[Placement, BareResponse]:
-        """`resolve_placement` for these fields, and the bare response there."""
-        key = placement_key(self.model, **placement)
+    def resolve(self, spec: PlacementSpec) -> tuple[Placement, BareResponse]:
+        """`resolve_placement` of `spec`, and the bare response there."""
+        key = placement_key(self.model, spec)
         with self._lock:
             entry = self._entries.get(key)
             if entry is not None:
                 self._entries.move_to_end(key)
                 return entry
-        where = resolve_placement(self.model, self.psd, **placement)
-        bare = bare_transfer(*where.structure, where.damping)
-        entry = (where, BareResponse(bare, float(spectral_moment(bare, self.psd).sum()),
+        placement = resolve_placement(self.model, self.psd, spec)
+        bare = bare_transfer(*placement.structure, placement.damping)
+        entry = (placement, BareResponse(bare, float(spectral_moment(bare, self.psd).sum()),
                                      _read_only(response_psd(bare, self.freq_hz,
                                                               self.input_psd))))
         with self._lock:
@@ -178,9 +202,7 @@ class PlacementCache:
         return entry
 
 
-def placement_key(model: ModalModel, *, node_id: int, direction: str, excitation=None,
-                  damping=DEFAULT_DAMPING_RATIO, modes: str | Sequence[int] = 'all',
-                  method: str = DEFAULT_METHOD) -> tuple:
+def placement_key(model: ModalModel, spec: PlacementSpec) -> tuple:
     """
     The placement fields in normal form: what `resolve_placement` depends on, as parsed.
 
@@ -189,12 +211,12 @@ def placement_key(model: ModalModel, *, node_id: int, direction: str, excitation
     (only the validated method name): a cache keyed on it is bounded by the model, not by
     what callers write. Raises the `InputError` `resolve_placement` would.
     """
-    axis = parse_axis(direction)
-    inputs = parse_excitation(excitation, axis, model.axes)
-    method_named(method)
-    ratio = as_damping(damping)
-    return (int(node_id), axis, inputs.tobytes(), ratio.freq_hz.tobytes(),
-            ratio.ratio.tobytes(), mode_choice(model, modes), method)
+    axis = parse_axis(spec.direction)
+    inputs = parse_excitation(spec.excitation, axis, model.axes)
+    method_named(spec.method)
+    ratio = as_damping(spec.damping)
+    return (int(spec.node_id), axis, inputs.tobytes(), ratio.freq_hz.tobytes(),
+            ratio.ratio.tobytes(), mode_choice(model, spec.modes), spec.method)
 
 
 def _read_only(array: np.ndarray) -> np.ndarray:

@@ -149,13 +149,13 @@ def mount_receptance(structure_freq_hz: np.ndarray, mount_shapes: np.ndarray,
     return MountReceptance(freq_hz=f, weights=w * psd(f), base=base, accelerance=accelerance)
 
 
-def smallest_damping(structure_freq_hz: np.ndarray, damping: Damping, component_freq_hz) -> float:
+def smallest_damping(structure_freq_hz: np.ndarray, damping: Damping, fc_hz) -> float:
     """The least damping ratio [-] of the structure's modes [Hz] and the components' f_c [Hz]."""
-    return float(min(np.min(damping.at(structure_freq_hz)), np.min(damping.at(component_freq_hz))))
+    return float(min(np.min(damping.at(structure_freq_hz)), np.min(damping.at(fc_hz))))
 
 
 def tabulate_mount(structure: tuple, damping: Damping, psd: PsdSpec,
-                   component_freq_hz) -> MountReceptance:
+                   fc_hz) -> MountReceptance:
     """
     `mount_receptance` on the grid that resolves components of these f_c [Hz].
 
@@ -163,7 +163,7 @@ def tabulate_mount(structure: tuple, damping: Damping, psd: PsdSpec,
     `mount_functions`; the grid is set by `smallest_damping`.
     """
     return mount_receptance(*structure, damping, psd,
-                            smallest_damping(structure[0], damping, component_freq_hz))
+                            smallest_damping(structure[0], damping, fc_hz))
 
 
 @dataclass(frozen=True)
@@ -180,7 +180,7 @@ class ReceptanceTransfer:
         Structure modal damping and the component's dashpot ratio.
     component_mass : float
         m_c [kg].
-    component_freq_hz : float
+    fc_hz : float
         f_c [Hz].
     part : str
         'component' or 'mount'.
@@ -190,7 +190,7 @@ class ReceptanceTransfer:
     structure: tuple
     damping: Damping
     component_mass: float
-    component_freq_hz: float
+    fc_hz: float
     part: str
 
     def __call__(self, freq_hz) -> np.ndarray:
@@ -199,7 +199,7 @@ class ReceptanceTransfer:
         base, accelerance = mount_functions(f, *self.structure, self.damping)
         mount = MountReceptance(f, np.ones_like(f), base, accelerance)
         component, mount_accel = component_response(mount, [self.component_mass],
-                                                    [self.component_freq_hz], self.damping)
+                                                    [self.fc_hz], self.damping)
         return (component if self.part == 'component' else mount_accel)[0]
 
     def power(self, freq_hz) -> np.ndarray:
@@ -209,11 +209,11 @@ class ReceptanceTransfer:
     def moment(self, psd: PsdSpec, order: int = 0) -> float:
         """Int f^order |H|^2 S df summed over the inputs, on the quadrature grid."""
         f, w = quadrature_grid(psd, smallest_damping(self.structure[0], self.damping,
-                                                     self.component_freq_hz))
+                                                     self.fc_hz))
         return float((np.abs(self(f)) ** 2).sum(axis=0) @ (w * f**order * psd(f)))
 
 
-def component_response(mount: MountReceptance, component_mass, component_freq_hz,
+def component_response(mount: MountReceptance, component_mass, fc_hz,
                        damping: Damping) -> tuple[np.ndarray, np.ndarray]:
     """
     Component and mount accelerations per base acceleration on the grid.
@@ -222,7 +222,7 @@ def component_response(mount: MountReceptance, component_mass, component_freq_hz
     ----------
     mount : MountReceptance
         The structure at the mounting DOF.
-    component_mass, component_freq_hz : (P,) float
+    component_mass, fc_hz : (P,) float
         m_c [kg] and f_c [Hz] of each component.
     damping : Damping
         Gives the component's dashpot ratio zeta_c at f_c.
@@ -233,7 +233,7 @@ def component_response(mount: MountReceptance, component_mass, component_freq_hz
 
     """
     f = mount.freq_hz
-    fc = np.asarray(component_freq_hz, float)[:, None]
+    fc = np.asarray(fc_hz, float)[:, None]
     m = np.asarray(component_mass, float)[:, None]
     numerator = fc**2 + 2j * damping.at(fc) * fc * f                     # N(f), (P, F)
     denominator = numerator * (1 + m * mount.accelerance) - f**2
@@ -242,7 +242,7 @@ def component_response(mount: MountReceptance, component_mass, component_freq_hz
     return component, mount_accel
 
 
-def component_mean_square(mount: MountReceptance, component_mass, component_freq_hz,
+def component_mean_square(mount: MountReceptance, component_mass, fc_hz,
                           damping: Damping) -> np.ndarray:
     """
     Mean square of the component's absolute acceleration [(m/s^2)^2], shape (P,).
@@ -253,7 +253,7 @@ def component_mean_square(mount: MountReceptance, component_mass, component_freq
     grid frequency, done in place.
     """
     f = mount.freq_hz
-    fc = np.asarray(component_freq_hz, float)[:, None]
+    fc = np.asarray(fc_hz, float)[:, None]
     m = np.asarray(component_mass, float)[:, None]
     a = fc**2
     bf = (2 * damping.at(fc) * fc) * f                                   # (P, F)

@@ -83,7 +83,7 @@ class DirectResponse:
 
 
 def direct_response(fe: FeModel, mount_dof: int, component_mass: float,
-                    component_freq_hz: float, excitation: np.ndarray,
+                    fc_hz: float, excitation: np.ndarray,
                     damping: Damping, damping_model: str = 'coupled') -> DirectResponse:
     """
     Assemble the complete model for a component on FE DOF `mount_dof`.
@@ -96,7 +96,7 @@ def direct_response(fe: FeModel, mount_dof: int, component_mass: float,
         Index of the mounting DOF in `fe` (must be free).
     component_mass : float
         m_c [kg].
-    component_freq_hz : float
+    fc_hz : float
         Hard-mounted frequency f_c [Hz].
     excitation : (3,) float
         Unit direction of the base acceleration.
@@ -113,7 +113,7 @@ def direct_response(fe: FeModel, mount_dof: int, component_mass: float,
     n = len(free)
     stiffness_full = fe.stiffness.toarray()
     mass_full = fe.mass.toarray()
-    k_c = component_mass * (2 * np.pi * component_freq_hz) ** 2
+    k_c = component_mass * (2 * np.pi * fc_hz) ** 2
     mount = int(np.flatnonzero(free == mount_dof)[0])
     comp = n
 
@@ -143,8 +143,8 @@ def direct_response(fe: FeModel, mount_dof: int, component_mass: float,
         dashpots = np.zeros((n + 1, n + 1))
         dashpots[:n, :n] = m_ii @ _modal_damping(bare_shapes, np.sqrt(bare_values),
                                                  damping) @ m_ii
-        c = 2 * float(damping.at(component_freq_hz)) * component_mass * (
-            2 * np.pi * component_freq_hz)
+        c = 2 * float(damping.at(fc_hz)) * component_mass * (
+            2 * np.pi * fc_hz)
         dashpots[[mount, comp], [mount, comp]] += c
         dashpots[mount, comp] -= c
         dashpots[comp, mount] -= c

@@ -28,8 +28,27 @@ eigenproblem, whose stiffness mixes (f_c / f_structure)^2, loses double precisio
 
 
 @dataclass(frozen=True)
+class ComponentSpec:
+    """
+    One component as asked: its hard-mounted frequency and its mass or mass ratio.
+
+    Attributes
+    ----------
+    fc_hz : float
+        Hard-mounted natural frequency f_c [Hz].
+    mu : float, optional
+        Mass ratio m_c / total structure mass [-].
+    component_mass : float, optional
+        m_c [kg]. Exactly one of `mu` and `component_mass` is given (None or 0 is absent).
+
+    """
+
+    fc_hz: float
+    mu: float | None = None
+    component_mass: float | None = None
 
 
+@dataclass(frozen=True)
 class ComponentCase:
     """
     A validated component request: a placement and one component.
@@ -40,7 +59,7 @@ class ComponentCase:
         Node, direction, inputs, modes, damping and method.
     component_mass : float
         m_c [kg].
-    mass_ratio : float
+    mu : float
         m_c / total structure mass [-].
     fc_hz : float
         Hard-mounted natural frequency f_c [Hz].
@@ -49,7 +68,7 @@ class ComponentCase:
 
     placement: Placement
     component_mass: float
-    mass_ratio: float
+    mu: float
     fc_hz: float
 
     node_id = property(lambda self: self.placement.node_id, doc='Structure node.')
@@ -61,9 +80,8 @@ class ComponentCase:
     method = property(lambda self: self.placement.method, doc='Method name.')
 
 
-def validate_components(model: ModalModel, psd: PsdSpec, *, hard_mounted_frequency_hz,
-                        component_mass=None, mass_ratio=None
-                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]:
+def validate_components(model: ModalModel, psd: PsdSpec, *, fc_hz, component_mass=None,
+                        mu=None) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]:
     """
     Check component masses or mass ratios and hard-mounted frequencies.
 
@@ -73,24 +91,24 @@ def validate_components(model: ModalModel, psd: PsdSpec, *, hard_mounted_frequen
         Gives the total mass [kg] that mass ratios refer to.
     psd : PsdSpec
         Its band [Hz] decides the out-of-band warning.
-    hard_mounted_frequency_hz : float or array
+    fc_hz : float or array
         f_c [Hz], finite, positive and within `FC_RANGE_FACTOR` of the model's frequencies.
-    component_mass, mass_ratio : float or array, optional
+    component_mass, mu : float or array, optional
         m_c [kg] or mu [-]: exactly one of the two given and greater than zero (None or 0
         means absent, as ROS fields arrive as zero); mu from `MIN_MASS_RATIO` to
         `MAX_MASS_RATIO`.
 
     Returns
     -------
-    (component_mass, mass_ratio, hard_mounted_frequency_hz, warnings)
+    (component_mass, mu, fc_hz, warnings)
         Float arrays [kg], [-], [Hz] and the warning texts.
 
     """
     mass_given = not _absent(component_mass)
-    ratio_given = not _absent(mass_ratio)
-    require(mass_given != ratio_given, 'component_mass or mass_ratio',
+    ratio_given = not _absent(mu)
+    require(mass_given != ratio_given, 'component_mass or mu',
             'be given, exactly one of the two greater than zero',
-            {'component_mass': component_mass, 'mass_ratio': mass_ratio})
+            {'component_mass': component_mass, 'mu': mu})
     total = model.total_mass
     if mass_given:
         mass = _finite_positive(component_mass, 'component_mass', '[kg]')
@@ -100,19 +118,19 @@ def validate_components(model: ModalModel, psd: PsdSpec, *, hard_mounted_frequen
                     f'be at most {MAX_MASS_RATIO:g} x the structure mass ({total:.4g} kg)',
                     _first(mass, ratio > MAX_MASS_RATIO))
     else:
-        ratio = _finite_positive(mass_ratio, 'mass_ratio', '[-]', MAX_MASS_RATIO)
+        ratio = _finite_positive(mu, 'mu', '[-]', MAX_MASS_RATIO)
         mass = ratio * total
     if _any(ratio < MIN_MASS_RATIO):
-        field, value = (('component_mass', mass) if mass_given else ('mass_ratio', ratio))
+        field, value = (('component_mass', mass) if mass_given else ('mu', ratio))
         require(False, field, f'be at least {MIN_MASS_RATIO:g} x the structure mass '
                 f'({MIN_MASS_RATIO * total:.4g} kg): a lighter component does not load it',
                 _first(value, ratio < MIN_MASS_RATIO))
-    fc = _finite_positive(hard_mounted_frequency_hz, 'hard_mounted_frequency', '[Hz]')
+    fc = _finite_positive(fc_hz, 'fc_hz', '[Hz]')
     f_min, f_max = model.frequency_range_hz
     fc_low, fc_high = f_min / FC_RANGE_FACTOR, f_max * FC_RANGE_FACTOR
     outside_model = (fc < fc_low) | (fc > fc_high)
     if _any(outside_model):
-        require(False, 'hard_mounted_frequency',
+        require(False, 'fc_hz',
                 f'lie within {FC_RANGE_FACTOR:g} x of the structure modes ({fc_low:.4g} to '
                 f'{fc_high:.4g} Hz): the component is rigid or isolated beyond, and double '
                 'precision fails', _first(fc, outside_model))
@@ -120,21 +138,20 @@ def validate_components(model: ModalModel, psd: PsdSpec, *, hard_mounted_frequen
     f_lo, f_hi = psd.band_hz
     outside = (fc < f_lo) | (fc > f_hi)
     if _any(outside):
-        notes.append(f'hard_mounted_frequency {_first(fc, outside):g} Hz lies outside the PSD '
+        notes.append(f'fc_hz {_first(fc, outside):g} Hz lies outside the PSD '
                      f"band {f_lo:g}-{f_hi:g} Hz: Miles' estimate is zero there")
     return mass, ratio, fc, notes
 
 
-def component_case(model: ModalModel, psd: PsdSpec, where: Placement, *,
-                   hard_mounted_frequency_hz: float, component_mass: float | None = None,
-                   mass_ratio: float | None = None) -> tuple[ComponentCase, list[str]]:
+def component_case(model: ModalModel, psd: PsdSpec, placement: Placement,
+                   component: ComponentSpec) -> tuple[ComponentCase, list[str]]:
     """One component [kg or -, Hz] at a resolved placement: the case and its warnings."""
     mass, ratio, fc, notes = validate_components(
-        model, psd, hard_mounted_frequency_hz=hard_mounted_frequency_hz,
-        component_mass=component_mass, mass_ratio=mass_ratio)
-    require(mass.ndim == 0 and fc.ndim == 0, 'hard_mounted_frequency and mass',
+        model, psd, fc_hz=component.fc_hz, component_mass=component.component_mass,
+        mu=component.mu)
+    require(mass.ndim == 0 and fc.ndim == 0, 'fc_hz and component_mass or mu',
             'be single numbers for one component', (fc.shape, mass.shape))
-    return ComponentCase(where, float(mass), float(ratio), float(fc)), notes
+    return ComponentCase(placement, float(mass), float(ratio), float(fc)), notes
 
 
 def _absent(value) -> bool:

@@ -1,8 +1,8 @@
 """
 Eigen-solutions of diagonal-plus-rank-one matrices D + rho z z^T, compiled.
 
-The coupled eigenproblem of a component on one DOF is such a matrix (`coupled.solve_coupled`).
-Its eigenvalues are the roots of the secular equation
+The coupled eigenproblem of a component on one DOF is such a matrix
+(`coupled.CoupledSystem.solve`). Its eigenvalues are the roots of the secular equation
 
     f(lambda) = 1 + rho sum_i z_i^2 / (d_i - lambda) = 0,
 

@@ -144,40 +144,6 @@ def response_psd(transfer, grid: np.ndarray, input_psd: np.ndarray) -> np.ndarra
     return transfer.power(grid).sum(axis=-2) * input_psd
 
 
-def integral_abs2(transfer: ModalTransfer, f_lo: float, f_hi: float) -> np.ndarray:
-    """
-    Exact integral of |H(f)|^2 over [f_lo, f_hi] [Hz]: shape (...,).
-
-    Notes
-    -----
-    With H = h + sum_k r_k / (f - p_k) and L_k = log((f_hi - p_k) / (f_lo - p_k)),
-
-        int |H|^2 df = |h|^2 (f_hi - f_lo) + 2 Re(conj(h) sum_k r_k L_k)
-                       + Re sum_k sum_m r_k conj(r_m) (L_k - conj(L_m)) / (p_k - conj(p_m)),
-
-    and the double sum equals 2 Re sum_k r_k L_k conj(s(conj p_k)), s(z) = sum_m r_m / (z - p_m).
-
-    f - p_k stays in the lower half plane along the real axis, so the principal logarithm
-    is continuous over the band.
-
-    """
-    return _closed_form_moments(transfer, [f_lo], [f_hi], [1.0], (0,))[0]
-
-
-def integral_f2_abs2(transfer: ModalTransfer, f_lo: float, f_hi: float) -> np.ndarray:
-    """
-    Exact integral of f^2 |H(f)|^2 over [f_lo, f_hi] [Hz^3]: shape (...,).
-
-    Notes
-    -----
-    f H = h f + G(f) with G = sum_k r_k + sum_k r_k p_k / (f - p_k), since
-    f / (f - p) = 1 + p / (f - p); so int f^2 |H|^2 = |h|^2 (f_hi^3 - f_lo^3) / 3
-    + 2 Re(conj(h) int f G) + int |G|^2, the last by `integral_abs2`'s formula.
-
-    """
-    return _closed_form_moments(transfer, [f_lo], [f_hi], [1.0], (2,))[0]
-
-
 def _closed_form_moments(transfer: ModalTransfer, f_lo, f_hi, weight, orders
                          ) -> list[np.ndarray]:
     """
@@ -189,11 +155,22 @@ def _closed_form_moments(transfer: ModalTransfer, f_lo, f_hi, weight, orders
 
     Notes
     -----
+    With H = h + sum_k r_k / (f - p_k) and L_k = log((f_hi - p_k) / (f_lo - p_k)),
+
+        int |H|^2 df = |h|^2 (f_hi - f_lo) + 2 Re(conj(h) sum_k r_k L_k)
+                       + Re sum_k sum_m r_k conj(r_m) (L_k - conj(L_m)) / (p_k - conj(p_m)),
+
+    and the double sum equals 2 Re sum_k r_k L_k conj(s(conj p_k)), s(z) = sum_m r_m / (z - p_m);
+    f - p_k stays in the lower half plane along the real axis, so the principal logarithm
+    is continuous over the band. For order 2, f H = h f + G(f) with G = sum_k r_k +
+    sum_k r_k p_k / (f - p_k), since f / (f - p) = 1 + p / (f - p); so int f^2 |H|^2 =
+    |h|^2 (f_hi^3 - f_lo^3) / 3 + 2 Re(conj(h) int f G) + int |G|^2.
+
     A partial-fraction sum h + sum_k [r_k / (f - p_k) + sign conj(r_k) / (f + conj p_k)] has
     s(conj p_k) = sum_m A_km r_m + sign B_km conj(r_m), with A_km = 1 / (conj p_k - p_m) and
     B_km = 1 / (conj p_k + conj p_m), and s(-p_k) = -sign conj(s(conj p_k)); so the double
-    sum of `integral_abs2` needs two J x J Cauchy matrices, not one 2J x 2J. H has
-    sign = -1 (H(-f) = conj H(f)); the G of `integral_f2_abs2` has residues r p and sign +1.
+    sum needs two J x J Cauchy matrices, not one 2J x 2J. H has sign = -1
+    (H(-f) = conj H(f)); G has residues r p and sign +1.
 
     """
     moments = moment_rows(*transfer.rows, np.asarray(f_lo, float), np.asarray(f_hi, float),

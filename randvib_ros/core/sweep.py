@@ -26,7 +26,7 @@ from randvib_ros.core.errors import InputError, RandvibError, RandvibWarning, re
 from randvib_ros.core.estimates import miles_rms
 from randvib_ros.core.methods import method_named
 from randvib_ros.core.modal import ModalModel
-from randvib_ros.core.placement import Placement, resolve_placement
+from randvib_ros.core.placement import Placement, PlacementSpec, resolve_placement
 from randvib_ros.core.psd import PsdSpec
 from randvib_ros.core.requests import validate_components
 
@@ -264,17 +264,17 @@ def check_sweep_size(n_fc: int, n_mu: int, max_points: int | None = None,
                 'memory (max_sweep_memory)', f'{need} B for {n_fc * n_mu} points')
 
 
-def sweep_component(model: ModalModel, psd: PsdSpec, *, fc_hz: Sequence[float],
-                    mu: Sequence[float] | None = None,
+def sweep_component(model: ModalModel, psd: PsdSpec, placement: PlacementSpec, *,
+                    fc_hz: Sequence[float], mu: Sequence[float] | None = None,
                     component_mass: Sequence[float] | None = None,
                     progress: Progress | None = None, max_points: int | None = None,
-                    max_memory_bytes: int | None = None, **placement) -> SweepGrid:
+                    max_memory_bytes: int | None = None) -> SweepGrid:
     """
     Evaluate every (f_c, mu) pair of a grid, and each mass's envelope over f_c.
 
     Parameters
     ----------
-    model, psd
+    model, psd, placement
         As for `randvib_ros.core.analysis.evaluate_component`.
     fc_hz : sequence of float
         Hard-mounted frequencies [Hz].
@@ -288,34 +288,32 @@ def sweep_component(model: ModalModel, psd: PsdSpec, *, fc_hz: Sequence[float],
     max_memory_bytes : int, optional
         Most working memory a sweep may need (`sweep_memory_bytes`) [bytes]; a grid that
         needs more is refused the same way.
-    **placement
-        node_id, direction, excitation, damping, modes, method.
 
     """
     check_sweep_size(np.size(fc_hz), np.size(mu if mu is not None else component_mass),
                      max_points, max_memory_bytes)
-    where = resolve_placement(model, psd, **placement)
+    resolved = resolve_placement(model, psd, placement)
     if (mu is None) == (component_mass is None):
         raise InputError('mu or component_mass must be given, exactly one of the two, got '
                          f'{"both" if mu is not None else "neither"}')
     masses, ratios, fc, notes = validate_components(
-        model, psd, hard_mounted_frequency_hz=np.atleast_1d(np.asarray(fc_hz, float)),
+        model, psd, fc_hz=np.atleast_1d(np.asarray(fc_hz, float)),
         component_mass=None if component_mass is None else np.atleast_1d(component_mass),
-        mass_ratio=None if mu is None else np.atleast_1d(mu))
+        mu=None if mu is None else np.atleast_1d(mu))
     _warn(notes)
     order = np.argsort(fc)
     grid_mass = np.repeat(masses, len(fc))
     grid_fc = np.tile(fc, len(masses))
-    sigma = np.sqrt(component_mean_squares(where, psd, grid_mass, grid_fc, progress))
+    sigma = np.sqrt(component_mean_squares(resolved, psd, grid_mass, grid_fc, progress))
     sigma = sigma.reshape(len(masses), len(fc))
-    envelope, envelope_fc = refine_maxima(sigma_function(where, psd), masses, fc[order],
+    envelope, envelope_fc = refine_maxima(sigma_function(resolved, psd), masses, fc[order],
                                           sigma[:, order])
-    miles = np.broadcast_to(miles_sigmas(where, psd, fc), sigma.shape).copy()
+    miles = np.broadcast_to(miles_sigmas(resolved, psd, fc), sigma.shape).copy()
     _require_finite(fc, ratios, sigma=sigma, miles_sigma=miles, envelope_sigma=envelope[:, None],
                     envelope_fc_hz=envelope_fc[:, None])
     return SweepGrid(fc_hz=fc, mu=ratios, component_mass=masses, sigma=sigma,
                      miles_sigma=miles, envelope_sigma=envelope, envelope_fc_hz=envelope_fc,
-                     modes_used=where.selection.numbers, method=where.method)
+                     modes_used=resolved.selection.numbers, method=resolved.method)
 
 
 def _require_finite(fc: np.ndarray, mu: np.ndarray, **results: np.ndarray) -> None:

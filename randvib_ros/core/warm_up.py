@@ -9,8 +9,9 @@ import numpy as np
 from randvib_ros.core.analysis import evaluate_component
 from randvib_ros.core.errors import RandvibWarning
 from randvib_ros.core.extraction import extract_modes
-from randvib_ros.core.placement import PlacementCache
+from randvib_ros.core.placement import PlacementCache, PlacementSpec
 from randvib_ros.core.psd import PsdSpec
+from randvib_ros.core.requests import ComponentSpec
 from randvib_ros.core.sweep import sweep_component
 from randvib_ros.core.truss import assemble_truss, paper_truss
 
@@ -26,7 +27,6 @@ def warm_up() -> None:
     installation, and loading it from the cache about half a second.
     """
     model = extract_modes(assemble_truss(paper_truss()), source='warm-up').model
-    component = dict(node_id=8, direction='x', mass_ratio=1e-3)
     flat = PsdSpec(np.array([1.0, 500.0]), np.ones(2))
     sloped = PsdSpec(np.array([1.0, 20.0, 500.0]), np.array([1.0, 2.0, 2.0]))
     with warnings.catch_warnings():
@@ -34,7 +34,7 @@ def warm_up() -> None:
         for psd in (flat, sloped):
             placements = PlacementCache(model, psd, capacity=2)
             for method in ('modal', 'paper'):
-                evaluate_component(model, psd, placements=placements, method=method,
-                                   hard_mounted_frequency_hz=100.0, **component)
-                sweep_component(model, psd, fc_hz=[50.0, 100.0], mu=[1e-3], node_id=8,
-                                direction='x', method=method)
+                placement = PlacementSpec(node_id=8, direction='x', method=method)
+                evaluate_component(model, psd, placement, ComponentSpec(fc_hz=100.0, mu=1e-3),
+                                   placements=placements)
+                sweep_component(model, psd, placement, fc_hz=[50.0, 100.0], mu=[1e-3])

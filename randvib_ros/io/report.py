@@ -49,8 +49,8 @@ def inputs_to_dict(model: ModalModel, psd: PsdSpec, *, psd_text: str, psd_unit: 
     excitation : str
         The excitation as given, for an analysis of many placements.
     component : dict, optional
-        The component: `component_mass_kg` [kg] and `mass_ratio` [-] (numbers or lists),
-        `hard_mounted_frequency_hz` [Hz], or `fc_hz` ({'count', 'min', 'max'} [Hz]).
+        The component: `component_mass_kg` [kg] and `mu` [-] (numbers or lists), and
+        `fc_hz` [Hz] (a number, or {'count', 'min', 'max'} [Hz] for a list).
     fc_range_hz : (float, float), optional
         The f_c range searched [Hz].
 
@@ -124,15 +124,15 @@ def inputs_text(inputs: dict) -> list[str]:
 
 def component_text(component: dict) -> str:
     """'m_c 0.07151 kg (mu 0.001), f_c 144.4 Hz' and the like, from `inputs['component']`."""
-    mass, ratio = component['component_mass_kg'], component['mass_ratio']
+    mass, ratio = component['component_mass_kg'], component['mu']
     if isinstance(mass, list):
         text = f'mu {_numbers(ratio)} [-] ({_numbers(mass)} kg)'
     else:
         text = f'm_c {mass:.4g} kg (mu {ratio:.4g})'
-    if 'hard_mounted_frequency_hz' in component:
-        text += f', f_c {component["hard_mounted_frequency_hz"]:g} Hz'
-    elif 'fc_hz' in component:
-        fc = component['fc_hz']
+    fc = component.get('fc_hz')
+    if isinstance(fc, float):
+        text += f', f_c {fc:g} Hz'
+    elif fc is not None:
         text += (f', f_c {fc["min"]:g}-{fc["max"]:g} Hz ({fc["count"]} values)'
                  if fc['count'] > 1 else f', f_c {fc["min"]:g} Hz')
     return text
@@ -172,8 +172,8 @@ def load_to_dict(load: ComponentLoad, with_arrays: bool = True) -> dict:
         'direction': DIRECTIONS[case.axis],
         'excitation': [_floats(v) for v in case.excitation],
         'component_mass_kg': case.component_mass,
-        'mass_ratio': case.mass_ratio,
-        'hard_mounted_frequency_hz': case.fc_hz,
+        'mu': case.mu,
+        'fc_hz': case.fc_hz,
         'method': case.method,
         'sigma_g': accel_to_g(load.sigma),
         'peak_3sigma_g': accel_to_g(load.peak_3sigma),
@@ -273,7 +273,7 @@ def mass_acceleration_csv(curve: MassAccelerationCurve, label: str | None = None
     With a `label` (one of several curves) each row starts with it, in a `case` column.
     Miles' cell is empty when the f_c range lies outside the PSD band (Miles does not apply).
     """
-    names = 'component_mass_kg,mass_ratio,envelope_sigma_g,envelope_fc_hz,miles_sigma_g'
+    names = 'component_mass_kg,mu,envelope_sigma_g,envelope_fc_hz,miles_sigma_g'
     lines = [('case,' if label is not None else '') + names] if header else []
     miles = f'{float(accel_to_g(curve.miles_sigma)):.6g}' if curve.miles_applies else ''
     lead = '' if label is None else f'{label},'

@@ -1,15 +1,17 @@
 """
 ROS messages <-> core calls: pure functions, no rclpy, shared by the node and the log tools.
 
-A request becomes the keyword arguments of a core call (`request_to_kwargs`,
-`goal_to_kwargs`) and a core result becomes a message (`response_from_load`,
-`sweep_result_from_grid`, `model_info_from_model`). Messages carry accelerations in [g] and
-PSDs in [g^2/Hz]; the core works in SI.
+A request becomes the typed arguments of a core call (`request_to_specs`, `goal_to_sweep`)
+and a core result becomes a message (`response_from_load`, `sweep_result_from_grid`,
+`model_info_from_model`). Messages carry accelerations in [g] and PSDs in [g^2/Hz]; the core
+works in SI. The service's texts name its own fields (`service_text`).
 """
 
 from __future__ import annotations
 
 import array
+from dataclasses import dataclass
+import re
 
 import numpy as np
 from randvib_interfaces.action import Sweep
@@ -19,7 +21,10 @@ from randvib_interfaces.srv import EvaluateComponent
 from randvib_ros.core.analysis import ComponentLoad
 from randvib_ros.core.errors import InputError
 from randvib_ros.core.modal import MAX_MODE_SPEC_CHARS, ModalModel
-from randvib_ros.core.sweep import SweepGrid, check_sweep_size
+from randvib_ros.core.placement import PlacementSpec
+from randvib_ros.core.psd import PsdSpec
+from randvib_ros.core.requests import ComponentSpec
+from randvib_ros.core.sweep import Progress, SweepGrid, check_sweep_size, sweep_component
 from randvib_ros.core.units import STANDARD_GRAVITY, accel_psd_to_g2, accel_to_g
 from randvib_ros.io.modal_file import model_hash
 from randvib_ros.messages.settings import NodeSettings
@@ -32,6 +37,17 @@ REQUEST_TEXT_LIMITS = {'direction': MAX_REQUEST_WORD_CHARS,
                        'excitation_direction': MAX_REQUEST_WORD_CHARS,
                        'method': MAX_REQUEST_WORD_CHARS, 'modes': MAX_MODE_SPEC_CHARS}
 """Longest value of each string field of a request or goal [characters]."""
+
+SERVICE_FIELDS = {'fc_hz': 'hard_mounted_frequency', 'mu': 'mass_ratio'}
+"""The evaluate service's field for each quantity the core names otherwise (the sweep goal's
+fields are the core's names)."""
+
+_CORE_NAMES = re.compile(r'\b(' + '|'.join(SERVICE_FIELDS) + r')\b')
+
+
+def service_text(text: str) -> str:
+    """A core error or warning as the evaluate service says it: with the service's fields."""
+    return _CORE_NAMES.sub(lambda match: SERVICE_FIELDS[match.group(1)], text)
 
 
 def check_request_text(message) -> None:
@@ -55,6 +71,14 @@ def uint_array(values) -> array.array:
     return array.array('I', [int(v) for v in values])
 
 
+def _placement(message, defaults: NodeSettings) -> PlacementSpec:
+    """The placement of a request or goal (zero damping, empty modes or method: `defaults`)."""
+    return PlacementSpec(node_id=message.node_id, direction=message.direction,
+                         excitation=message.excitation_direction,
+                         **_overrides(message.damping_ratio, message.modes, message.method,
+                                      defaults))
+
+
 def _overrides(damping_ratio: float, modes: str, method: str, defaults: NodeSettings) -> dict:
     """Request overrides, where zero or empty means the node's parameter."""
     return {
@@ -64,24 +88,19 @@ def _overrides(damping_ratio: float, modes: str, method: str, defaults: NodeSett
     }
 
 
-def request_to_kwargs(request: EvaluateComponent.Request, defaults: NodeSettings) -> dict:
+def request_to_specs(request: EvaluateComponent.Request, defaults: NodeSettings
+                     ) -> tuple[PlacementSpec, ComponentSpec]:
     """
-    Keyword arguments of `evaluate_component` (besides model and psd) for a request.
+    The placement and component of `evaluate_component` for a request.
 
     Zero `component_mass` [kg] or `mass_ratio` [-] means absent; zero `damping_ratio` and
     empty `modes` or `method` take the node's parameters in `defaults`. Strings over
     `REQUEST_TEXT_LIMITS` are refused (`InputError`).
     """
     check_request_text(request)
-    return {
-        'node_id': request.node_id,
-        'direction': request.direction,
-        'excitation': request.excitation_direction,
-        'hard_mounted_frequency_hz': request.hard_mounted_frequency,
-        'component_mass': request.component_mass,
-        'mass_ratio': request.mass_ratio,
-        **_overrides(request.damping_ratio, request.modes, request.method, defaults),
-    }
+    return _placement(request, defaults), ComponentSpec(
+        fc_hz=request.hard_mounted_frequency, mu=request.mass_ratio,
+        component_mass=request.component_mass)
 
 
 def response_from_load(load: ComponentLoad, response: EvaluateComponent.Response | None = None
@@ -105,24 +124,56 @@ def response_from_load(load: ComponentLoad, response: EvaluateComponent.Response
     out.interface_sigma_g = float(accel_to_g(load.interface_sigma))
     out.bare_sigma_g = float(accel_to_g(load.bare_sigma))
     out.component_mass_used = float(load.case.component_mass)
-    out.mass_ratio_used = float(load.case.mass_ratio)
+    out.mass_ratio_used = float(load.case.mu)
     out.frequency_hz = float_array(load.freq_hz)
     out.interface_psd = float_array(accel_psd_to_g2(load.interface_psd))
     out.component_psd = float_array(accel_psd_to_g2(load.component_psd))
     out.modes_used = uint_array(load.modes_used)
     out.coupled_frequencies_hz = float_array(load.coupled_frequencies_hz)
-    out.warnings = list(load.warnings)
+    out.warnings = [service_text(note) for note in load.warnings]
     return out
 
 
 def response_from_error(message: str) -> EvaluateComponent.Response:
     """The service response for a refused request: `success` false and the one-line reason."""
-    return EvaluateComponent.Response(success=False, message=message)
+    return EvaluateComponent.Response(success=False, message=service_text(message))
 
 
-def goal_to_kwargs(goal: Sweep.Goal, defaults: NodeSettings) -> dict:
+@dataclass(frozen=True)
+class SweepCall:
     """
-    Keyword arguments of `sweep_component` (besides model, psd and progress) for a goal.
+    A sweep goal as a core call: the placement, the grid and the node's size limits.
+
+    Attributes
+    ----------
+    placement : PlacementSpec
+        Node, direction, excitation, damping, modes and method.
+    fc_hz, mu : (n,) float
+        Hard-mounted frequencies [Hz] and mass ratios [-] of the grid.
+    max_points : int
+        Largest grid the node accepts [-].
+    max_memory_bytes : int
+        Most working memory a sweep may take [bytes].
+
+    """
+
+    placement: PlacementSpec
+    fc_hz: np.ndarray
+    mu: np.ndarray
+    max_points: int
+    max_memory_bytes: int
+
+    def run(self, model: ModalModel, psd: PsdSpec, progress: Progress | None = None
+            ) -> SweepGrid:
+        """`sweep_component` of this goal."""
+        return sweep_component(model, psd, self.placement, fc_hz=self.fc_hz, mu=self.mu,
+                               progress=progress, max_points=self.max_points,
+                               max_memory_bytes=self.max_memory_bytes)
+
+
+def goal_to_sweep(goal: Sweep.Goal, defaults: NodeSettings) -> SweepCall:
+    """
+    The core call of a sweep goal.
 
     A goal over the node's size limits, or with strings over `REQUEST_TEXT_LIMITS`, is
     refused (`InputError`) from its sequences' lengths, before any array is made of them.
@@ -130,33 +181,28 @@ def goal_to_kwargs(goal: Sweep.Goal, defaults: NodeSettings) -> dict:
     check_request_text(goal)
     check_sweep_size(len(goal.fc_hz), len(goal.mu), defaults.max_sweep_points,
                      defaults.max_sweep_memory)
-    return {
-        'fc_hz': np.asarray(goal.fc_hz, dtype=float),
-        'mu': np.asarray(goal.mu, dtype=float),
-        'node_id': goal.node_id,
-        'direction': goal.direction,
-        'excitation': goal.excitation_direction,
-        'max_points': defaults.max_sweep_points,
-        'max_memory_bytes': defaults.max_sweep_memory,
-        **_overrides(goal.damping_ratio, goal.modes, goal.method, defaults),
-    }
+    return SweepCall(placement=_placement(goal, defaults),
+                     fc_hz=np.asarray(goal.fc_hz, dtype=float),
+                     mu=np.asarray(goal.mu, dtype=float),
+                     max_points=defaults.max_sweep_points,
+                     max_memory_bytes=defaults.max_sweep_memory)
 
 
-def sweep_result_from_grid(grid: SweepGrid, goal: Sweep.Goal, kwargs: dict, model_source: str,
-                           stamp=None) -> SweepResult:
+def sweep_result_from_grid(grid: SweepGrid, goal: Sweep.Goal, call: SweepCall,
+                           model_source: str, stamp=None) -> SweepResult:
     """
     The `SweepResult` of a finished sweep: sigma [g] row-major (n_mu, n_fc), envelope.
 
-    `kwargs` are the `goal_to_kwargs` the sweep ran with (they give the damping and method
-    used); `stamp` is a builtin_interfaces/Time (default zero).
+    `call` is the `goal_to_sweep` the sweep ran (it gives the damping and method used);
+    `stamp` is a builtin_interfaces/Time (default zero).
     """
     result = SweepResult(
         model_source=model_source,
         node_id=goal.node_id,
         direction=goal.direction,
         excitation_direction=goal.excitation_direction,
-        damping_ratio=float(kwargs['damping']),
-        method=kwargs['method'],
+        damping_ratio=float(call.placement.damping),
+        method=call.placement.method,
         modes_used=uint_array(grid.modes_used),
         fc_hz=float_array(grid.fc_hz),
         mu=float_array(grid.mu),

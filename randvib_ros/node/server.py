@@ -64,7 +64,7 @@ from randvib_ros.core.analysis import evaluate_component
 from randvib_ros.core.errors import RandvibError, RandvibWarning, show
 from randvib_ros.core.warm_up import warm_up
 from randvib_ros.messages.convert import (
-    request_to_kwargs,
+    request_to_specs,
     response_from_error,
     response_from_load,
 )
@@ -331,8 +331,8 @@ class RandvibNode(Node):
         settings = self._settings
         try:
             load = evaluate_component(settings.model, settings.psd,
-                                      placements=settings.placements,
-                                      **request_to_kwargs(request, settings))
+                                      *request_to_specs(request, settings),
+                                      placements=settings.placements)
         except RandvibError as exc:
             response = response_from_error(str(exc))
         else:

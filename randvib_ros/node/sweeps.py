@@ -18,8 +18,8 @@ from randvib_interfaces.msg import SweepResult
 from rclpy.action import CancelResponse, GoalResponse
 
 from randvib_ros.core.errors import RandvibError
-from randvib_ros.core.sweep import SweepCancelled, sweep_component
-from randvib_ros.messages.convert import goal_to_kwargs, sweep_result_from_grid
+from randvib_ros.core.sweep import SweepCancelled
+from randvib_ros.messages.convert import goal_to_sweep, sweep_result_from_grid
 
 FEEDBACK_PERIOD_S = 0.05
 """Shortest interval between two sweep feedback messages [s] (first and last always sent)."""
@@ -125,9 +125,8 @@ class SweepRunner:
             goal_handle.canceled()
             return Sweep.Result(success=False, message='sweep cancelled before it started')
         try:
-            kwargs = goal_to_kwargs(goal, settings)
-            grid = sweep_component(settings.model, settings.psd,
-                                   progress=self._progress(goal_handle), **kwargs)
+            call = goal_to_sweep(goal, settings)
+            grid = call.run(settings.model, settings.psd, self._progress(goal_handle))
         except SweepCancelled as exc:
             if goal_handle.is_cancel_requested:
                 self._unless_shut_down(goal_handle.canceled)
@@ -137,7 +136,7 @@ class SweepRunner:
         except RandvibError as exc:
             goal_handle.abort()
             return Sweep.Result(success=False, message=str(exc))
-        result = sweep_result_from_grid(grid, goal, kwargs, settings.model.source,
+        result = sweep_result_from_grid(grid, goal, call, settings.model.source,
                                         stamp=self._node.get_clock().now().to_msg())
         self._publish(result)
         goal_handle.succeed()

@@ -50,9 +50,9 @@ class CoupledModalMethod:
 
         Unpack the transfer as `component, mount = ...` (see `component_transfer`).
         """
-        where, fc = case.placement, case.fc_hz
-        coupled = where.coupled_system.solve(case.component_mass, fc)
-        return component_transfer(coupled, where.damping, self.as_printed, fc), coupled
+        placement, fc = case.placement, case.fc_hz
+        coupled = placement.coupled_system.solve(case.component_mass, fc)
+        return component_transfer(coupled, placement.damping, self.as_printed, fc), coupled
 
     def response(self, case, psd: PsdSpec, grid: np.ndarray,
                  input_psd: np.ndarray) -> CoupledResponse:
@@ -63,9 +63,9 @@ class CoupledModalMethod:
         otherwise, or when the coupled matrix needs the dense solver, the transfers are
         formed and integrated.
         """
-        where = case.placement
+        placement = case.placement
         if psd.is_flat:
-            response = flat_psd_response(where.coupled_system, case.damping, self.as_printed,
+            response = flat_psd_response(placement.coupled_system, case.damping, self.as_printed,
                                          case.component_mass, case.fc_hz,
                                          psd.flat_segments, grid, input_psd)
             if response is not None:

@@ -33,10 +33,11 @@ class ReceptanceMethod:
     def transfers(self, case) -> tuple[tuple[ReceptanceTransfer, ReceptanceTransfer],
                                        CoupledModes]:
         """The component's and its mount's transfers, and the coupled modes."""
-        where, fc = case.placement, case.fc_hz
-        pair = tuple(ReceptanceTransfer(where.structure, where.damping, case.component_mass,
-                                        fc, part) for part in ('component', 'mount'))
-        return pair, where.coupled_system.solve(case.component_mass, fc)
+        placement, fc = case.placement, case.fc_hz
+        pair = tuple(ReceptanceTransfer(placement.structure, placement.damping,
+                                        case.component_mass, fc, part)
+                     for part in ('component', 'mount'))
+        return pair, placement.coupled_system.solve(case.component_mass, fc)
 
     def response(self, case, psd: PsdSpec, grid: np.ndarray,
                  input_psd: np.ndarray) -> CoupledResponse:
