@@ -69,7 +69,7 @@ def test_evaluate_mass_in_kg_and_other_psd():
     data = json.loads(run('evaluate', '--node', '11', '--direction', 'y', '--excitation', 'y',
                           '--fc', '91.9', '--mass', '0.715', '--psd', 'gevs-qual',
                           '--json').stdout)
-    assert data['mass_ratio'] == pytest.approx(0.01, rel=1e-3)
+    assert data['mu'] == pytest.approx(0.01, rel=1e-3)
     assert data['frequency_hz'][0] == 20.0
 
 
@@ -153,9 +153,9 @@ def test_sweep_masses_in_kg():
 
 @pytest.mark.parametrize('args, message', [
     (['evaluate', '--node', '8', '--fc', '144.4', '--mu', '-1'],
-     'randvib: error: mass_ratio must be in (0, 1] [-], got -1.0'),
+     'randvib: error: mu must be in (0, 1] [-], got -1.0'),
     (['evaluate', '--node', '8', '--fc', '0', '--mu', '0.01'],
-     'randvib: error: hard_mounted_frequency must be finite and positive [Hz], got 0.0'),
+     'randvib: error: fc_hz must be finite and positive [Hz], got 0.0'),
     (['evaluate', '--node', '99', '--fc', '100', '--mu', '0.01'],
      'randvib: error: node_id must be a free node of the model (2-13), got 99'),
     (['evaluate', '--node', '8', '--fc', '100', '--mass', 'nan'],
@@ -200,7 +200,7 @@ def test_bad_input_exits_2_with_one_line(args, message):
 
 def test_out_of_band_fc_warns_on_stderr_and_succeeds():
     result = run('evaluate', '--node', '8', '--fc', '700', '--mu', '0.01', '--json')
-    assert 'randvib: warning: hard_mounted_frequency 700 Hz lies outside the PSD band' in \
+    assert 'randvib: warning: fc_hz 700 Hz lies outside the PSD band' in \
         result.stderr
     assert json.loads(result.stdout)['warnings']
 
@@ -214,7 +214,7 @@ def test_envelope_json_csv_and_plot(tmp_path):
     assert data['envelope_sigma_g'] == sorted(data['envelope_sigma_g'], reverse=True)
     assert data['asymptote']['mode'] == 3
     rows = csv_path.read_text().splitlines()
-    assert rows[0] == 'component_mass_kg,mass_ratio,envelope_sigma_g,envelope_fc_hz,miles_sigma_g'
+    assert rows[0] == 'component_mass_kg,mu,envelope_sigma_g,envelope_fc_hz,miles_sigma_g'
     assert len(rows) == 4 and png.read_bytes()[:4] == b'\x89PNG'
 
 

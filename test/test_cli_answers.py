@@ -213,7 +213,7 @@ def test_envelope_overlays_cases(capsys, tmp_path):
     assert (first['inputs']['excitation'], second['inputs']['excitation']) == ('x', 'y')
     assert second['envelope_sigma_g'][0] < 0.3 * first['envelope_sigma_g'][0]    # case C
     rows = csv.read_text().splitlines()
-    assert rows[0] == ('case,component_mass_kg,mass_ratio,envelope_sigma_g,envelope_fc_hz,'
+    assert rows[0] == ('case,component_mass_kg,mu,envelope_sigma_g,envelope_fc_hz,'
                        'miles_sigma_g')
     assert len(rows) == 5 and rows[1].startswith('case A,') and rows[3].startswith('node 8 x,')
     out, _ = answer(capsys, 'envelope', '--case', 'A', '--case', 'C', '--mu', '1e-3')

@@ -67,7 +67,7 @@ def test_service_numbers_equal_the_core(client, truss, paper_psd, fields, core):
         assert_close(getattr(response, name), accel_to_g(value))
     assert_close(response.miles_ratio, load.miles_ratio)
     assert_close(response.component_mass_used, load.case.component_mass)
-    assert_close(response.mass_ratio_used, load.case.mass_ratio)
+    assert_close(response.mass_ratio_used, load.case.mu)
     assert_close(response.frequency_hz, load.freq_hz)
     assert_close(response.interface_psd, accel_psd_to_g2(load.interface_psd))
     assert_close(response.component_psd, accel_psd_to_g2(load.component_psd))

@@ -67,16 +67,25 @@ class FakeClock:
         return self.now
 
 
-def assert_same(decoded, message):
-    """Every field of a generated message equals the decoded one (values, not bytes)."""
+def assert_same(decoded, message, older=False):
+    """
+    Every field of a generated message equals the decoded one (values, not bytes).
+
+    With `older`, `decoded` may come from an older definition: a field it lacks must be at
+    its default in `message`.
+    """
     for name in message.get_fields_and_field_types():
-        sent, got = getattr(message, name), getattr(decoded, name)
+        sent = getattr(message, name)
+        if older and not hasattr(decoded, name):
+            assert sent == getattr(type(message)(), name), name
+            continue
+        got = getattr(decoded, name)
         if hasattr(sent, 'get_fields_and_field_types'):
-            assert_same(got, sent)
+            assert_same(got, sent, older)
         elif isinstance(sent, list) and sent and hasattr(sent[0], 'get_fields_and_field_types'):
             assert len(got) == len(sent)
             for a, b in zip(got, sent):
-                assert_same(a, b)
+                assert_same(a, b, older)
         elif isinstance(sent, str) or (isinstance(sent, list) and sent
                                        and isinstance(sent[0], str)):
             assert list(got) == list(sent) if isinstance(sent, list) else got == sent, name

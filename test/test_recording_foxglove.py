@@ -161,7 +161,7 @@ def test_old_log_replays(tmp_path):
         values = [v for m, v in logged if m.topic == topic]
         assert len(received) == len(values) > 0, topic
         for message, value in zip(received, values):
-            assert_same(value, message)
+            assert_same(value, message, older=True)    # fields added since are at defaults
 
 
 def test_foxglove_packages_are_pinned_exactly():

@@ -32,13 +32,13 @@ class ComponentLoad:
     case : ComponentCase
         The validated request.
     sigma : float
-        RMS absolute acceleration of the component sigma_delta.
+        RMS absolute acceleration of the component sigma_delta [m/s^2].
     interface_sigma : float
-        RMS acceleration of the mounting point, component attached.
+        RMS acceleration of the mounting point, component attached [m/s^2].
     bare_sigma : float
-        RMS acceleration of the mounting point, bare structure.
+        RMS acceleration of the mounting point, bare structure [m/s^2].
     miles_sigma : float
-        Miles' equation with the bare mount PSD at f_c and Q = 1 / (2 zeta).
+        Miles' equation with the bare mount PSD at f_c and Q = 1 / (2 zeta) [m/s^2].
     zero_crossing_rate_hz : float
         Rate of zero up-crossings of the component acceleration [Hz].
     peak_factor : float
@@ -50,7 +50,8 @@ class ComponentLoad:
     freq_hz : (n,) float
         Output grid [Hz].
     input_psd, bare_psd, interface_psd, component_psd : (n,) float
-        Base input, bare mount, coupled mount (Eq. 26) and component PSDs on `freq_hz`.
+        Base input, bare mount, coupled mount (Eq. 26) and component acceleration PSDs on
+        `freq_hz` [(m/s^2)^2/Hz].
     warnings : tuple of str
         Suspicious but valid input.
 

@@ -85,7 +85,7 @@ def _finish(fig: Figure, path: str | None) -> Figure:
     return fig
 
 
-def _plain(value: float, _position=None) -> str:
+def _plain_tick(value: float, _position=None) -> str:
     """A tick label in plain decimals: 0.0001, 2, 500 (never 1e-04 or 10^2)."""
     if value == 0 or not math.isfinite(value):
         return '0'
@@ -111,7 +111,7 @@ def _log_axis(axis, low: float, high: float, scale: bool = True) -> None:
     else:
         subs = tuple(np.arange(1.0, 10.0))
     axis.set_major_locator(LogLocator(subs=subs, numticks=40))
-    axis.set_major_formatter(FuncFormatter(_plain))
+    axis.set_major_formatter(FuncFormatter(_plain_tick))
     axis.set_minor_formatter(NullFormatter())
 
 
@@ -283,7 +283,7 @@ def plot_psds(load: ComponentLoad, path: str | None = None, *,
 def _case_line(load: ComponentLoad) -> str:
     case = load.case
     return (f'node {case.node_id} {DIRECTIONS[case.axis]}, m_c = {case.component_mass:.4g} kg '
-            f'(mu = {case.mass_ratio:.3g}), f_c = {case.fc_hz:g} Hz')
+            f'(mu = {case.mu:.3g}), f_c = {case.fc_hz:g} Hz')
 
 
 def _draw_psds(ax, load: ComponentLoad) -> None:
@@ -312,7 +312,7 @@ def _psd_axes(ax, load: ComponentLoad, extra=()) -> None:
     high = 10 ** math.ceil(math.log10(top) + 0.15)
     ax.set_ylim(high * 1e-6, high)
     ax.yaxis.set_major_locator(LogLocator(numticks=12))
-    ax.yaxis.set_major_formatter(FuncFormatter(_plain))
+    ax.yaxis.set_major_formatter(FuncFormatter(_plain_tick))
     ax.yaxis.set_minor_formatter(NullFormatter())
     ax.set_xlabel('frequency [Hz]')
     ax.set_ylabel('acceleration PSD [g^2/Hz]')

@@ -255,15 +255,16 @@ def message_to_dict(message) -> dict:
     """Any generated ROS message as plain Python (lists, floats, ints, str), field order kept."""
     out = {}
     for name in message.get_fields_and_field_types():
-        out[name] = _plain(getattr(message, name))
+        out[name] = _plain_value(getattr(message, name))
     return out
 
 
-def _plain(value):
+def _plain_value(value):
+    """A field value as plain Python: nested messages as dicts, sequences as lists."""
     if hasattr(value, 'get_fields_and_field_types'):
         return message_to_dict(value)
     if isinstance(value, (array.array, list, tuple, np.ndarray)):
-        return [_plain(v) for v in value]
+        return [_plain_value(v) for v in value]
     if isinstance(value, (bytes, bytearray)):
         return list(value)
     if isinstance(value, np.generic):

@@ -73,6 +73,32 @@ def message_class(type_name: str):
             from None
 
 
+def as_installed(cls, value):
+    """
+    A message of the installed class `cls` from one decoded with the log's own definition.
+
+    A log written before a field was added (a response field, say) holds messages of the
+    older definition, whose bytes the installed type cannot deserialize: the fields both
+    definitions have are copied by name, the others keep their defaults.
+    """
+    out = cls()
+    for (name, kind), slot in zip(cls.get_fields_and_field_types().items(), cls.SLOT_TYPES):
+        if not hasattr(value, name):
+            continue
+        logged = getattr(value, name)
+        current = getattr(out, name)
+        if hasattr(current, 'get_fields_and_field_types'):
+            logged = as_installed(type(current), logged)
+        elif '/' in kind:                                   # a sequence of messages
+            element = message_class('/'.join([*slot.value_type.namespaces,
+                                               slot.value_type.name]))
+            logged = [as_installed(element, item) for item in logged]
+        elif isinstance(logged, (bytes, bytearray)):
+            logged = list(logged)
+        setattr(out, name, logged)
+    return out
+
+
 def qos_for(transient_local: bool, depth: int) -> QoSProfile:
     """Reliable keep-last QoS, transient-local for latched topics."""
     return QoSProfile(
@@ -213,8 +239,18 @@ def run_replay(args) -> int:
             if args.delay:
                 time.sleep(args.delay)
 
+            installed = {}                       # schema id -> the log's definition is ours
+
             def publish(message) -> None:
-                publishers[message.topic].publish(message.data)
+                key = (message.channel.id, message.schema.id if message.schema else None)
+                if key not in installed:
+                    installed[key] = message.schema is not None and (
+                        message.schema.data.decode() == message_definition(message.type_name))
+                if installed[key]:
+                    publishers[message.topic].publish(message.data)
+                else:
+                    publishers[message.topic].publish(as_installed(
+                        message_class(message.type_name), reader.decode(message)))
 
             count = replay(reader.messages(wanted), publish, rate=args.rate)
             for publisher in publishers.values():
