@@ -55,6 +55,7 @@ from randvib_ros.io.report import (
     inputs_to_dict,
     load_to_dict,
     mass_acceleration_csv,
+    modes_table,
     modes_to_dict,
     rank_to_dict,
     sweep_to_dict,
@@ -385,10 +386,7 @@ def run_modes(args) -> int:
     axes = [DIRECTIONS[a] for a in model.axes]
     print(f'{data["name"]} ({model.source}): {model.mode_count} modes, '
           f'total mass {model.total_mass:.2f} kg')
-    print('mode  frequency [Hz]  ' + '  '.join(f'Meff {a} [%]' for a in axes))
-    for row in data['modes']:
-        pct = '  '.join(f'{row["effective_mass_percent"][a]:10.2f}' for a in axes)
-        print(f'{row["mode"]:4d}  {row["frequency_hz"]:14.2f}  {pct}')
+    print('\n'.join(modes_table(data, axes)))
     modal = '  '.join(f'{a} {data["modal_mass_kg"][a]:.2f} kg' for a in axes)
     print(f'sum of effective masses: {modal}')
     return 0

@@ -21,7 +21,7 @@ from randvib_ros.core.units import DIRECTIONS
 from randvib_ros.io import modal_file
 from randvib_ros.io.models import load_model
 from randvib_ros.io.output_files import OutputPath
-from randvib_ros.io.report import modes_to_dict
+from randvib_ros.io.report import modes_table, modes_to_dict
 
 
 def register(subparsers) -> None:
@@ -137,8 +137,5 @@ def run_info(args) -> int:
     if model.damping_ratio is not None:
         print(f'  damping ratios: {np.min(model.damping_ratio):.3g} to '
               f'{np.max(model.damping_ratio):.3g}')
-    print('mode  frequency [Hz]  ' + '  '.join(f'Meff {a} [%]' for a in axes))
-    for row in data['modes']:
-        pct = '  '.join(f'{row["effective_mass_percent"][a]:10.2f}' for a in axes)
-        print(f'{row["mode"]:4d}  {row["frequency_hz"]:14.2f}  {pct}')
+    print('\n'.join(modes_table(data, axes)))
     return 0

@@ -284,7 +284,7 @@ def read_op2_modes(path, subcase: int | None = None) -> Op2Modes:
     matrices = {}
     for matrix_name in ('MPFACS', 'MEFMASS', 'MEFWTS', 'RBMASSS', 'MGG', 'MAA'):
         if matrix_name in by_name:
-            matrices[matrix_name] = read_matrix(by_name[matrix_name][-1], order, name)
+            matrices[matrix_name] = read_matrix_block(by_name[matrix_name][-1], order, name)
     for matrix_name in ('MPFACS', 'MEFMASS', 'MEFWTS'):
         if matrix_name in matrices:
             value = matrices[matrix_name]
@@ -307,8 +307,8 @@ def read_op2_modes(path, subcase: int | None = None) -> Op2Modes:
         grid_cd=_grid_cd(by_name.get('GEOM1', []), order), table=table, label=label)
 
 
-def read_matrix(block: DataBlock, order: str, name: str = '') -> np.ndarray:
-    """A matrix data block as a dense (rows, columns) array."""
+def read_matrix_block(block: DataBlock, order: str, name: str = '') -> np.ndarray:
+    """An OP2 matrix data block (MPFACS, MGG, ...) as a dense (rows, columns) array."""
     columns, rows, _form, kind = block.trailer[1:5]
     if kind not in (1, 2):
         raise ModelError(f'{block.name} must be a real matrix (type 1 or 2), got type {kind} '

@@ -217,6 +217,15 @@ def sweep_to_dict(grid: SweepGrid) -> dict:
     }
 
 
+def modes_table(data: dict, axes: list[str]) -> list[str]:
+    """The lines of `modes_to_dict`'s table: frequency [Hz] and effective mass [%] per axis."""
+    lines = ['mode  frequency [Hz]  ' + '  '.join(f'Meff {a} [%]' for a in axes)]
+    for row in data['modes']:
+        pct = '  '.join(f'{row["effective_mass_percent"][a]:10.2f}' for a in axes)
+        lines.append(f'{row["mode"]:4d}  {row["frequency_hz"]:14.2f}  {pct}')
+    return lines
+
+
 def modes_to_dict(model: ModalModel) -> dict:
     """The `randvib modes --json` object: the model's Table 1."""
     percent = 100 * model.effective_mass / model.total_mass
