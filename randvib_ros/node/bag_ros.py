@@ -52,6 +52,10 @@ NODE_TOPICS = {
 TICK_S = 0.1
 """How often the recorder checks its flush budget [s]."""
 
+ORDER_ACK_TIMEOUT_S = 1.0
+"""Longest wait of `bag replay` for the subscribers' acknowledgement of a topic's last
+message before it publishes on another topic [s] (a subscriber that is gone stalls no more)."""
+
 PARAMETERS_TIMEOUT_S = 5.0
 """How long `record` waits for the node's parameter service at start [s]."""
 
@@ -240,8 +244,16 @@ def run_replay(args) -> int:
                 time.sleep(args.delay)
 
             installed = {}                       # schema id -> the log's definition is ours
+            last_topic = []
 
             def publish(message) -> None:
+                # DDS keeps each topic in order, not topics among themselves: a sample that
+                # needs a repair (a subscriber still matching) would arrive after the next
+                # topic's. Acknowledged before the topic changes, the log's order holds.
+                if last_topic and last_topic[0] != message.topic:
+                    publishers[last_topic[0]].wait_for_all_acked(
+                        Duration(seconds=ORDER_ACK_TIMEOUT_S))
+                last_topic[:] = [message.topic]
                 key = (message.channel.id, message.schema.id if message.schema else None)
                 if key not in installed:
                     installed[key] = message.schema is not None and (
