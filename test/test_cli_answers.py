@@ -318,7 +318,8 @@ def test_readme_examples_print_what_the_readme_shows(capsys, command, printed):
         tool, *_, count = pipe.split()
         assert pipe in (f'tail -n {count}', f'head {count}'), pipe
         lines = lines[int(count) - 1:] if tool == 'tail' else lines[:-int(count)]
-    # A model solved from FE data hashes its modal data, whose last bits depend on the
-    # machine's linear algebra: the digits are compared where the JSON is (above), not here.
-    assert [MODAL_HASH.sub('sha256 <hash>', line) for line in lines] == [
-        MODAL_HASH.sub('sha256 <hash>', line) for line in printed]
+    # A model solved from FE data hashes its modal data, whose last bits follow the machine's
+    # linear algebra: the README's digits stand for this machine's hash of the same model.
+    here = f'sha256 {model_hash(load_model(DEFAULT_MODEL))[:16]}'
+    assert all(DEFAULT_MODEL in line for line in printed if MODAL_HASH.search(line))
+    assert lines == [MODAL_HASH.sub(here, line) for line in printed]
