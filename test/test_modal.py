@@ -72,6 +72,22 @@ def test_consistent_mass_moves_mode_2():
     assert consistent.frequencies_hz[1] == pytest.approx(96.7, abs=0.1)
 
 
+def test_modal_share_of_a_rigid_translation():
+    # t = Phi l: exactly the rigid translation with lumped masses; consistent bar masses
+    # couple the free DOFs to the supports (M_ir != 0), which moves t off 1, well inside the
+    # bound that check_modal_model puts on it.
+    from randvib_ros.core.modal import MAX_MODAL_RIGID_SUM
+
+    for lumped in (True, False):
+        model = extract_modes(assemble_truss(paper_truss(), lumped_mass=lumped)).model
+        own_axis = model.shapes @ model.participation
+        along = own_axis[np.arange(len(own_axis)), model.dof_axes]
+        if lumped:
+            np.testing.assert_allclose(along, 1.0, atol=1e-9)
+        else:
+            assert 0.9 < along.min() < 1.0 < along.max() < 1.3 < MAX_MODAL_RIGID_SUM
+
+
 def test_spatial_truss_tripod():
     # A tetrahedron: three pinned base nodes, one free apex with 3 DOFs.
     coordinates = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0.3, 0.3, 1.0]])

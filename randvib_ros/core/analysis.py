@@ -1,22 +1,32 @@
-"""One component on one structure: its evaluation and the full result."""
+"""Components on one structure, one alone or several at once: evaluation and full results."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
 import math
 import warnings
 
 import numpy as np
 
+from randvib_ros.core.assembly import AssemblySystem
+from randvib_ros.core.coupled import bare_transfer
 from randvib_ros.core.damping import Damping
 from randvib_ros.core.errors import InputError, RandvibWarning, require, show
 from randvib_ros.core.estimates import expected_peak_factor, miles_rms
 from randvib_ros.core.methods import method_named
-from randvib_ros.core.modal import ModalModel
-from randvib_ros.core.placement import PlacementCache, PlacementSpec, resolve_placement
+from randvib_ros.core.methods.protocol import CoupledResponse
+from randvib_ros.core.modal import ModalModel, ModeSelection
+from randvib_ros.core.placement import (
+    BareResponse,
+    Placement,
+    PlacementCache,
+    PlacementSpec,
+    resolve_placement,
+)
 from randvib_ros.core.psd import PsdSpec
 from randvib_ros.core.requests import ComponentCase, ComponentSpec, check_grid, component_case
-from randvib_ros.core.spectral import response_psd
+from randvib_ros.core.spectral import response_psd, spectral_moment
 
 DEFAULT_DURATION_S = 120.0
 """Test duration for the expected largest peak [s] (a typical qualification run per axis)."""
@@ -104,6 +114,157 @@ class ComponentLoad:
         return self.case.selection.numbers
 
 
+MAX_ASSEMBLY_COMPONENTS = 64
+"""Most components one assembly may carry [-]: each adds a coupled mode and a solve."""
+
+
+@dataclass(frozen=True)
+class AssemblyLoad:
+    """
+    Several components on one structure at once, each beside its value alone.
+
+    Attributes
+    ----------
+    components : tuple of ComponentLoad
+        Each component with all the others attached, in the order given: its sigma
+        [m/s^2], interface and bare mount values and PSDs as for one component.
+    alone : tuple of ComponentLoad
+        Each component by itself on the bare structure (`evaluate_component`).
+    coupled_frequencies_hz : (N+k,) float
+        Natural frequencies with every component attached [Hz].
+    warnings : tuple of str
+        Suspicious but valid input.
+
+    """
+
+    components: tuple[ComponentLoad, ...]
+    alone: tuple[ComponentLoad, ...]
+    coupled_frequencies_hz: np.ndarray
+    warnings: tuple[str, ...]
+
+    @property
+    def interaction(self) -> np.ndarray:
+        """Each sigma with the others attached over its sigma alone, minus 1 [-], (k,)."""
+        return np.array([load.sigma / alone.sigma - 1.0 if alone.sigma > 0 else 0.0
+                         for load, alone in zip(self.components, self.alone)])
+
+
+def evaluate_assembly(model: ModalModel, psd: PsdSpec,
+                      mounted: Sequence[tuple[PlacementSpec, ComponentSpec]], *,
+                      freq_hz=None, duration_s: float = DEFAULT_DURATION_S,
+                      placements: PlacementCache | None = None) -> AssemblyLoad:
+    """
+    Accelerations of k components on one structure at once, each also alone.
+
+    Parameters
+    ----------
+    model : ModalModel
+        The structure's fixed-base modes.
+    psd : PsdSpec
+        Base acceleration PSD [(m/s^2)^2/Hz].
+    mounted : sequence of (PlacementSpec, ComponentSpec)
+        Each component where it sits, 1 to `MAX_ASSEMBLY_COMPONENTS` of them; all share one
+        excitation, damping, mode selection and method (two may sit on one DOF). Modes
+        chosen by 'auto' are the union of every component's choice.
+    freq_hz, duration_s, placements
+        As for `evaluate_component`.
+
+    Returns
+    -------
+    AssemblyLoad
+
+    """
+    require(1 <= len(mounted) <= MAX_ASSEMBLY_COMPONENTS, 'components',
+            f'number from 1 to {MAX_ASSEMBLY_COMPONENTS}', len(mounted))
+    if placements is None:
+        placements = PlacementCache(model, psd, capacity=len(mounted))
+    require(placements.model is model and placements.psd is psd, 'placements',
+            'belong to the model and PSD evaluated', 'a cache of another model or PSD')
+    grid, input_psd = _output_grid(placements, freq_hz)
+    user_grid = freq_hz is not None
+    resolved = [placements.resolve(placement) for placement, _ in mounted]
+    checked = [component_case(model, psd, where, component)
+               for (where, _), (_, component) in zip(resolved, mounted)]
+    alone = tuple(_component_load(case, psd, bare, method_named(case.method).response(
+                      case, psd, grid, input_psd), grid, input_psd, user_grid, list(notes),
+                      duration_s)
+                  for (case, notes), (_, bare) in zip(checked, resolved))
+    cases = _shared_modes([case for case, _ in checked], model)
+    first = cases[0].placement
+    system = AssemblySystem(first.structure_freq_hz,
+                            np.array([case.placement.mount_shapes for case in cases]),
+                            first.participation,
+                            np.array([case.placement.rigid_motion for case in cases]))
+    response = method_named(first.method).assembly(
+        system, first.damping, np.array([case.component_mass for case in cases]),
+        np.array([case.fc_hz for case in cases]), psd, grid, input_psd)
+    loads = []
+    for j, case in enumerate(cases):
+        where, bare = resolved[j]
+        if case.placement is not where:                    # 'auto' joined other modes in
+            bare = _bare_response(case.placement, psd, placements.freq_hz,
+                                  placements.input_psd)
+        coupled = CoupledResponse(float(response.mean_square[j]),
+                                  float(response.mount_mean_square[j]),
+                                  float(response.second_moment[j]),
+                                  response.coupled_frequencies_hz, response.component_psd[j],
+                                  response.mount_psd[j])
+        loads.append(_component_load(case, psd, bare, coupled, grid, input_psd, user_grid,
+                                     list(checked[j][1]), duration_s))
+    notes = list(dict.fromkeys(note for load in loads for note in load.warnings))
+    for note in notes:
+        warnings.warn(note, RandvibWarning, stacklevel=2)
+    return AssemblyLoad(tuple(loads), alone, response.coupled_frequencies_hz, tuple(notes))
+
+
+def _shared_modes(cases: list[ComponentCase], model: ModalModel) -> list[ComponentCase]:
+    """
+    The cases on one set of kept modes, after checking what every component must share.
+
+    Components share the structure's excitation, damping and method; their mode selections
+    ('auto' differs with the component's axis) are joined.
+    """
+    first = cases[0].placement
+    for j, case in enumerate(cases[1:], start=2):
+        here = case.placement
+        for field, same in (('excitation', np.array_equal(here.excitation, first.excitation)),
+                            ('damping', here.damping == first.damping),
+                            ('method', here.method == first.method)):
+            if not same:
+                hint = (' (give it when components point along different directions)'
+                        if field == 'excitation' else '')
+                raise InputError(f'{field} must be the same for every component{hint}, got '
+                                 f'{_shown(first, field)} for component 1 and '
+                                 f'{_shown(here, field)} for component {j}')
+    keep = np.unique(np.concatenate([case.selection.indices for case in cases]))
+    if all(np.array_equal(case.selection.indices, keep) for case in cases):
+        return cases
+    selection = ModeSelection(keep, model.effective_mass[np.setdiff1d(
+        np.arange(model.mode_count), keep)].sum(axis=0))
+    inputs = first.excitation
+    return [replace(case, placement=replace(
+        case.placement, selection=selection, structure_freq_hz=model.frequencies_hz[keep],
+        mount_shapes=model.shapes[case.dof, keep],
+        participation=model.participation[keep] @ inputs.T)) for case in cases]
+
+
+def _shown(placement: Placement, field: str) -> str:
+    """A placement's excitation, damping or method as a user reads it."""
+    if field == 'excitation':
+        return show(np.round(placement.excitation, 6).tolist())
+    if field == 'damping':
+        return show(placement.damping.ratio.tolist())
+    return show(placement.method)
+
+
+def _bare_response(placement: Placement, psd: PsdSpec, grid: np.ndarray,
+                   input_psd: np.ndarray) -> BareResponse:
+    """The bare mount's response on the modes `placement` keeps (as `PlacementCache`)."""
+    bare = bare_transfer(*placement.structure, placement.damping)
+    return BareResponse(bare, float(spectral_moment(bare, psd).sum()),
+                        response_psd(bare, grid, input_psd))
+
+
 def resolve_case(model: ModalModel, psd: PsdSpec, placement: PlacementSpec,
                  component: ComponentSpec) -> tuple[ComponentCase, list[str]]:
     """Validate a one-component request against the model; return the case and its warnings."""
@@ -145,28 +306,49 @@ def evaluate_component(model: ModalModel, psd: PsdSpec, placement: PlacementSpec
         placements = PlacementCache(model, psd, capacity=1)
     require(placements.model is model and placements.psd is psd, 'placements',
             'belong to the model and PSD evaluated', 'a cache of another model or PSD')
+    load = _evaluate_alone(placements, placement, component, freq_hz, duration_s)
+    for note in load.warnings:
+        warnings.warn(note, RandvibWarning, stacklevel=2)
+    return load
+
+
+def _evaluate_alone(placements: PlacementCache, placement: PlacementSpec,
+                    component: ComponentSpec, freq_hz, duration_s: float) -> ComponentLoad:
+    """`evaluate_component` without emitting its warnings (they are in the result)."""
+    model, psd = placements.model, placements.psd
     resolved, bare = placements.resolve(placement)
     case, notes = component_case(model, psd, resolved, component)
-    fc = case.fc_hz
+    grid, input_psd = _output_grid(placements, freq_hz)
+    response = method_named(case.method).response(case, psd, grid, input_psd)
+    return _component_load(case, psd, bare, response, grid, input_psd, freq_hz is not None,
+                           notes, duration_s)
+
+
+def _output_grid(placements: PlacementCache, freq_hz) -> tuple[np.ndarray, np.ndarray]:
+    """The output grid [Hz] (the default one, or `freq_hz` checked) and the base PSD there."""
     if freq_hz is None:
-        grid, input_psd = placements.freq_hz, placements.input_psd
-    else:
-        grid = check_grid(freq_hz)
-        input_psd = psd(grid)
+        return placements.freq_hz, placements.input_psd
+    grid = check_grid(freq_hz)
+    return grid, placements.psd(grid)
+
+
+def _component_load(case: ComponentCase, psd: PsdSpec, bare: BareResponse,
+                    response: CoupledResponse, grid: np.ndarray, input_psd: np.ndarray,
+                    user_grid: bool, notes: list[str], duration_s: float) -> ComponentLoad:
+    """A component's full result from its method's response and the bare mount's."""
     (mean_square, mount_square, second_moment, coupled_freq, component_psd,
-     interface_psd) = method_named(case.method).response(case, psd, grid, input_psd)
+     interface_psd) = response
+    fc = case.fc_hz
     _require_solvable(case, mean_square=mean_square, second_moment=second_moment,
                       interface_mean_square=mount_square, bare_mean_square=bare.mean_square,
                       coupled_frequencies_hz=coupled_freq)
     crossing_rate = math.sqrt(second_moment / mean_square) if mean_square > 0 else 0.0
     bare_at_fc = bare.psd_at(fc, psd)
-    if freq_hz is None:
-        bare_psd = bare.psd
-    else:
+    if user_grid:
         notes.extend(_grid_resolution_notes(grid, coupled_freq, case.damping, psd))
         bare_psd = response_psd(bare.transfer, grid, input_psd)
-    for note in notes:
-        warnings.warn(note, RandvibWarning, stacklevel=2)
+    else:
+        bare_psd = bare.psd
     load = ComponentLoad(
         case=case,
         sigma=math.sqrt(mean_square),

@@ -44,8 +44,9 @@ class CoupledModes:
         phi^T Psi_q,j: the mount's elastic displacement in each coupled mode [kg^-1/2].
     delta_shapes : (..., N+1) float
         Psi_N+1,j: the component's displacement relative to its mount [kg^-1/2].
-    rigid_motion : (n_inputs,) float
-        Mounting-DOF rigid-body motion per unit base motion t [-].
+    rigid_motion : (n_inputs,) or (..., n_inputs) float
+        Mounting-DOF rigid-body motion per unit base motion t [-] (one per component of an
+        assembly, whose components share the coupled modes but not their mounts).
 
     """
 
@@ -295,11 +296,12 @@ def component_transfer(modes: CoupledModes, damping: Damping, as_printed: bool,
     batch, (n_inputs, modes_count) = modes.participation.shape[:-2], modes.participation.shape[-2:]
     fc = np.broadcast_to(np.asarray(fc_hz, float), batch)
     paper = bool(as_printed)
+    rigid = np.broadcast_to(modes.rigid_motion, batch + (n_inputs,))
     constant, numerators = _pair_numerators(
         np.ascontiguousarray(modes.participation).reshape(-1, n_inputs, modes_count),
         np.ascontiguousarray(modes.mount_shapes).reshape(-1, modes_count),
         np.ascontiguousarray(modes.delta_shapes).reshape(-1, modes_count),
-        modes.rigid_motion, np.ascontiguousarray(fc).reshape(-1),
+        np.ascontiguousarray(rigid).reshape(-1, n_inputs), np.ascontiguousarray(fc).reshape(-1),
         np.ascontiguousarray(damping.at(fc) if paper else fc).reshape(-1), paper)
     freq = modes.frequencies_hz[..., None, :]              # broadcast over pair and inputs
     return ModalTransfer(constant.reshape((2,) + batch + (n_inputs,)),
@@ -313,7 +315,7 @@ def _pair_numerators(participation, mount, delta, rigid, fc, zeta_c, paper):
     `component_transfer`'s constants (2, P, n_inputs) and numerators (2, P, n_inputs, J, 3).
 
     participation L (P, n_inputs, J) [kg^1/2], mount and delta shapes (P, J) [kg^-1/2],
-    rigid motion t (n_inputs,), and for 'paper' (`paper` true) f_c (P,) [Hz] and the
+    rigid motion t (P, n_inputs), and for 'paper' (`paper` true) f_c (P,) [Hz] and the
     component's damping ratio there zeta_c (P,) [-].
     """
     count, inputs, modes = participation.shape
@@ -334,8 +336,8 @@ def _pair_numerators(participation, mount, delta, rigid, fc, zeta_c, paper):
                     numerators[0, p, i, j, 2] = -(mount_part + delta[p, j] * factor)
                     numerators[1, p, i, j, 2] = -mount_part
             if not paper:
-                constant[0, p, i] = rigid[i]
-                constant[1, p, i] = rigid[i]
+                constant[0, p, i] = rigid[p, i]
+                constant[1, p, i] = rigid[p, i]
     return constant, numerators
 
 
@@ -378,7 +380,7 @@ def flat_psd_response(system: CoupledSystem, damping: Damping, as_printed: bool,
         return None
     paper = bool(as_printed)
     squares, psds = _flat_pair_response(
-        freq, participation, mount, delta, system.rigid_motion, damping.at(freq), fc,
+        freq, participation, mount, delta, system.rigid_motion[None], damping.at(freq), fc,
         damping.at(fc) if paper else fc, paper, *flat_segments, grid, input_psd)
     mean_square, mount_square, second_moment = squares.tolist()
     return mean_square, mount_square, second_moment, freq[0], psds[0], psds[1]

@@ -188,7 +188,8 @@ def check_modal_model(model: ModalModel) -> None:
     - participation consistent with the shapes: t_kd = sum_j phi_kj l_jd is the modes' share
       of a rigid base translation along d at DOF k. With every mode, Phi Phi^T = M^-1 gives
       t_d = r_d + M_ii^-1 M_ir r_r: 1 along the DOF's own axis and 0 across it for lumped
-      masses (measured 0.96-1.27 with consistent bar masses); a truncated set overshoots
+      masses, within tens of percent of that for consistent masses, whose support coupling
+      M_ir is not zero (`test_modal`); a truncated set overshoots
       (the first mode of a uniform cantilever alone gives 1.57 at its tip). Shapes scaled by
       s scale t by s, and shapes that do not belong to the participation factors give t of
       the order of sqrt(sum_j phi_kj^2 l_jd^2), far from 1: |t_kd| must not exceed

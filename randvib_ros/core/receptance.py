@@ -134,6 +134,61 @@ def mount_functions(freq_hz, structure_freq_hz: np.ndarray, mount_shapes: np.nda
     return base, -(phi**2) @ modal
 
 
+def mount_matrices(freq_hz, structure_freq_hz: np.ndarray, mount_shapes: np.ndarray,
+                   participation: np.ndarray, rigid_motion: np.ndarray,
+                   damping: Damping) -> tuple[np.ndarray, np.ndarray]:
+    """
+    `mount_functions` at k mounting DOFs: A(f) (k, n_inputs, F) and G(f) (k, k, F) [1/kg].
+
+    mount_shapes (k, N) [kg^-1/2] and rigid_motion (k, n_inputs) [-] hold one row per mount;
+    G_jl(f) = -sum_k phi_jk phi_lk f^2 / D_k(f) is the acceleration at mount j per unit
+    force at mount l.
+    """
+    f = np.asarray(freq_hz, float)
+    fk = np.asarray(structure_freq_hz, float)[:, None]
+    modal = f**2 / (fk**2 - f**2 + 2j * damping.at(fk) * fk * f)             # (N, F)
+    phi = np.asarray(mount_shapes, float)
+    base = (np.asarray(rigid_motion, float)[:, :, None]
+            + np.einsum('jk,ki,kf->jif', phi, participation, modal))
+    return base, -np.einsum('jk,lk,kf->jlf', phi, phi, modal)
+
+
+def assembly_response(base: np.ndarray, accelerance: np.ndarray, freq_hz: np.ndarray,
+                      component_mass, fc_hz, damping: Damping) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Components' and mounts' accelerations per base acceleration, k components at once.
+
+    Each component pushes back on its mount with -m_j T_j(f) y_j, so the mounts'
+    accelerations y solve (I + G diag(m_j T_j)) y = A at every frequency, and component j
+    moves with T_j y_j; with one component this is `component_response`'s A / (1 + m_c G T_c).
+
+    Parameters
+    ----------
+    base, accelerance : (k, n_inputs, F) and (k, k, F) complex
+        A(f) and G(f) [1/kg] of the mounts (`mount_matrices`).
+    freq_hz : (F,) float
+        Their frequencies [Hz].
+    component_mass, fc_hz : (k,) float
+        m_j [kg] and f_j [Hz].
+    damping : Damping
+        Gives each component's dashpot ratio at its f_j.
+
+    Returns
+    -------
+    (component, mount) : (k, n_inputs, F) complex each.
+
+    """
+    f = np.asarray(freq_hz, float)
+    fc = np.asarray(fc_hz, float)[:, None]
+    numerator = fc**2 + 2j * damping.at(fc) * fc * f                          # (k, F)
+    transmissibility = numerator / (numerator - f**2)
+    k = len(fc)
+    coupling = np.eye(k)[None] + (accelerance * (np.asarray(component_mass, float)[:, None]
+                                                 * transmissibility)[None]).transpose(2, 0, 1)
+    mount = np.linalg.solve(coupling, base.transpose(2, 0, 1)).transpose(1, 2, 0)
+    return transmissibility[:, None, :] * mount, mount
+
+
 def mount_receptance(structure_freq_hz: np.ndarray, mount_shapes: np.ndarray,
                      participation: np.ndarray, rigid_motion: np.ndarray, damping: Damping,
                      psd: PsdSpec, zeta_min: float) -> MountReceptance:

@@ -528,20 +528,25 @@ def _gauss_panel(constant, numerators, fj, zeta, r, q, lo, hi, f_ref, level, exp
             out[o] += value * f ** orders[o]
 
 
-def integrate_adaptive(func, edges: np.ndarray, rtol: float = QUADRATURE_RTOL,
-                       max_panels: int = 20000) -> float:
-    """Integrate a smooth vectorised `func(f)` over consecutive panels `edges`."""
+def integrate_adaptive(func, edges: np.ndarray, rtol: float = QUADRATURE_RTOL) -> float:
+    """
+    Int func(f) df over consecutive panels `edges` (n,) [Hz], for any vectorised smooth func.
+
+    The references and estimates integrate functions other than rows of modal transfers
+    (which `quadrature_rows` compiles); this is the same rule (`RESONANCE_MARKS` edges given
+    by the caller, 10-point Gauss-Legendre, bisection to `rtol` or rounding, `MAX_PANELS`)
+    on numpy arrays of panels.
+    """
     edges = np.asarray(edges, float)
     lo, hi = edges[:-1], edges[1:]
     def by_rows(rows, f):
         return func(f.ravel()).reshape(f.shape)
 
-    return float(integrate_panels(by_rows, lo, hi, np.zeros(len(lo), int), 1, rtol,
-                                  max_panels)[0])
+    return float(integrate_panels(by_rows, lo, hi, np.zeros(len(lo), int), 1, rtol)[0])
 
 
 def integrate_panels(func, lo: np.ndarray, hi: np.ndarray, owner: np.ndarray, n_owners: int,
-                     rtol: float = QUADRATURE_RTOL, max_panels: int = 200000) -> np.ndarray:
+                     rtol: float = QUADRATURE_RTOL, max_panels: int = MAX_PANELS) -> np.ndarray:
     """
     Integrate many functions at once, each over its own panels, adaptively.
 

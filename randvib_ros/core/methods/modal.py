@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from randvib_ros.core.coupled import CoupledModes, component_transfer, flat_psd_response
-from randvib_ros.core.methods.protocol import BatchMeanSquares, CoupledResponse
+from randvib_ros.core.methods.protocol import AssemblyResponse, BatchMeanSquares, CoupledResponse
 from randvib_ros.core.psd import PsdSpec
 from randvib_ros.core.receptance import component_mean_square, tabulate_mount
 from randvib_ros.core.spectral import (
@@ -104,6 +104,19 @@ class CoupledModalMethod:
         # CoupledModes and the transfer's numerators, poles and residues: ~20 complex per mode
         modes = len(placement.structure_freq_hz) + 1
         return BatchMeanSquares(evaluate, 16 * 20 * len(placement.rigid_motion) * modes)
+
+    def assembly(self, system, damping, component_mass: np.ndarray, fc_hz: np.ndarray,
+                 psd: PsdSpec, grid: np.ndarray, input_psd: np.ndarray) -> AssemblyResponse:
+        """
+        k components at once (`Method.assembly`): the N + k coupled modes, each component's
+        transfers formed from them as for one component, integrated exactly.
+        """
+        coupled = system.solve(component_mass, fc_hz)
+        pair = component_transfer(coupled, damping, self.as_printed, fc_hz)
+        moments = spectral_moments(pair, psd, (0, 2)).sum(axis=-1)          # (2, 2, k)
+        component_psd, mount_psd = response_psd(pair, grid, input_psd)
+        return AssemblyResponse(moments[0, 0], moments[0, 1], moments[1, 0],
+                                coupled.frequencies_hz[0], component_psd, mount_psd)
 
 
 METHOD = CoupledModalMethod('modal', 'the coupled modal response, the default',

@@ -38,6 +38,31 @@ class CoupledResponse(NamedTuple):
     mount_psd: np.ndarray
 
 
+class AssemblyResponse(NamedTuple):
+    """
+    The response of k components on one structure, each array in the components' order.
+
+    Attributes
+    ----------
+    mean_square, mount_mean_square : (k,) float
+        Of each component's and each mount's absolute acceleration [(m/s^2)^2].
+    second_moment : (k,) float
+        Int f^2 |H|^2 S df of each component's acceleration [(m/s^2)^2 Hz^2].
+    coupled_frequencies_hz : (N+k,) float
+        Natural frequencies with every component attached [Hz].
+    component_psd, mount_psd : (k, n) float
+        Acceleration PSDs on the grid [(m/s^2)^2/Hz].
+
+    """
+
+    mean_square: np.ndarray
+    mount_mean_square: np.ndarray
+    second_moment: np.ndarray
+    coupled_frequencies_hz: np.ndarray
+    component_psd: np.ndarray
+    mount_psd: np.ndarray
+
+
 @dataclass(frozen=True)
 class BatchMeanSquares:
     """
@@ -78,3 +103,10 @@ class Method(Protocol):
     def mean_squares(self, placement, psd: PsdSpec, component_mass: np.ndarray,
                      fc_hz: np.ndarray) -> BatchMeanSquares:
         """The batch evaluator for points among these masses [kg] and f_c [Hz]."""
+
+    def assembly(self, system, damping, component_mass: np.ndarray, fc_hz: np.ndarray,
+                 psd: PsdSpec, grid: np.ndarray, input_psd: np.ndarray) -> AssemblyResponse:
+        """
+        k components at once on a `randvib_ros.core.assembly.AssemblySystem`, masses (k,)
+        [kg] and f_c (k,) [Hz], under `damping` (a `randvib_ros.core.damping.Damping`).
+        """

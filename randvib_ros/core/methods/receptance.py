@@ -13,14 +13,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from randvib_ros.core.coupled import CoupledModes
-from randvib_ros.core.methods.protocol import BatchMeanSquares, CoupledResponse
+from randvib_ros.core.methods.protocol import AssemblyResponse, BatchMeanSquares, CoupledResponse
 from randvib_ros.core.psd import PsdSpec
 from randvib_ros.core.receptance import (
     ReceptanceTransfer,
+    assembly_response,
     component_mean_square,
+    mount_matrices,
+    quadrature_grid,
+    smallest_damping,
     tabulate_mount,
 )
-from randvib_ros.core.spectral import response_psd
+from randvib_ros.core.spectral import response_psd, squared_magnitude
 
 
 @dataclass(frozen=True)
@@ -58,6 +62,28 @@ class ReceptanceMethod:
             return component_mean_square(mount, mass, fc, damping)
 
         return BatchMeanSquares(evaluate, 16 * 8 * len(mount.freq_hz))
+
+    def assembly(self, system, damping, component_mass: np.ndarray, fc_hz: np.ndarray,
+                 psd: PsdSpec, grid: np.ndarray, input_psd: np.ndarray) -> AssemblyResponse:
+        """
+        k components at once (`Method.assembly`): the mounts' receptance matrix coupled to
+        every component at each frequency, integrated on the quadrature grid.
+        """
+        structure = (system.structure_freq_hz, system.mount_shapes, system.participation,
+                     system.rigid_motion)
+
+        def accelerations(f):
+            return assembly_response(*mount_matrices(f, *structure, damping), f,
+                                     component_mass, fc_hz, damping)
+
+        f, w = quadrature_grid(psd, smallest_damping(structure[0], damping, fc_hz))
+        component, mount = (squared_magnitude(part).sum(axis=1) * (w * psd(f))
+                            for part in accelerations(f))
+        on_grid = [squared_magnitude(part).sum(axis=1) * input_psd
+                   for part in accelerations(grid)]
+        coupled = system.solve(component_mass, fc_hz)
+        return AssemblyResponse(component.sum(axis=1), mount.sum(axis=1),
+                                component @ f**2, coupled.frequencies_hz[0], *on_grid)
 
 
 METHOD = ReceptanceMethod()

@@ -1,0 +1,96 @@
+"""
+Several components on one structure at once: the coupled eigenproblem of size N + k.
+
+k components, component j of mass m_j and hard-mounted frequency f_j on the DOF whose mode
+shapes are phi_j (N,), add k coordinates delta_j, each relative to its mount. In the
+coordinates (q, delta) the equations of motion generalise the paper's Eq. 12:
+
+    M = [[I + Phi_c M_c Phi_c^T, Phi_c M_c], [M_c Phi_c^T, M_c]],  K = diag(Lambda, M_c W),
+    F = [l R + Phi_c M_c t ; M_c t],
+
+with Phi_c = (phi_1 .. phi_k), M_c = diag(m_j), W = diag(omega_j^2) and t (k, n_inputs)
+each mount's rigid-body motion per unit base motion. With s_j = sqrt(m_j) (phi_j^T q +
+delta_j), each component's displacement relative to the base scaled by sqrt(m_j), the mass
+matrix is the identity and the stiffness is
+
+    diag(Lambda, 0) + U W U^T,  U = [-Phi_c M_c^1/2 ; I_k],
+
+a diagonal plus a symmetric rank-k matrix, solved exactly by a dense symmetric eigensolver.
+Back in the (q, delta) coordinates, with V the eigenvectors: the mount shapes of component
+j are phi_j^T V_q, its delta shapes V_s,j / sqrt(m_j) - phi_j^T V_q, and the participation
+factors L = -(V_q^T l R + V_s^T M_c^1/2 t). These are a batch of `CoupledModes`, one per
+component, sharing frequencies and participation, so every method's transfers, moments
+and PSDs are those of one component.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from randvib_ros.core.coupled import CoupledModes
+from randvib_ros.core.errors import InputError
+
+
+@dataclass(frozen=True)
+class AssemblySystem:
+    """
+    The structure's side of the coupled eigenproblem at k mounting DOFs.
+
+    Attributes
+    ----------
+    structure_freq_hz : (N,) float
+        Kept fixed-base frequencies [Hz].
+    mount_shapes : (k, N) float
+        Their shapes at each component's mounting DOF [kg^-1/2].
+    participation : (N, n_inputs) float
+        Participation factors along each base input, l R [kg^1/2].
+    rigid_motion : (k, n_inputs) float
+        Each mounting DOF's rigid-body motion per unit base motion [-].
+
+    """
+
+    structure_freq_hz: np.ndarray
+    mount_shapes: np.ndarray
+    participation: np.ndarray
+    rigid_motion: np.ndarray
+
+    def mount(self, j: int) -> tuple:
+        """(frequencies [Hz], shapes [kg^-1/2], l R [kg^1/2], t [-]) at component j's mount."""
+        return (self.structure_freq_hz, self.mount_shapes[j], self.participation,
+                self.rigid_motion[j])
+
+    def solve(self, component_mass, fc_hz) -> CoupledModes:
+        """
+        The N + k coupled modes for components of masses (k,) [kg] and f_c (k,) [Hz].
+
+        Returns `CoupledModes` with batch shape (k,): row j holds component j's mount and
+        delta shapes and rigid motion, beside the shared frequencies and participation.
+        """
+        mass = np.asarray(component_mass, float)
+        fc = np.asarray(fc_hz, float)
+        phi = self.mount_shapes
+        k, n = phi.shape
+        root_m = np.sqrt(mass)
+        u = np.vstack([-(phi * root_m[:, None]).T, np.eye(k)])                 # (N+k, k)
+        stiffness = (u * fc**2) @ u.T
+        diagonal = np.arange(n)
+        stiffness[diagonal, diagonal] += self.structure_freq_hz**2
+        try:
+            values, vectors = np.linalg.eigh(stiffness)
+        except np.linalg.LinAlgError:
+            raise InputError('fc_hz and component_mass must give a coupled eigenproblem that '
+                             f'converges in double precision, got f_c {fc.tolist()} Hz, '
+                             f'm_c {mass.tolist()} kg') from None
+        v_q, v_s = vectors[:n], vectors[n:]
+        mount = phi @ v_q                                                      # (k, N+k)
+        delta = v_s / root_m[:, None] - mount
+        participation = -(v_q.T @ self.participation
+                          + v_s.T @ (root_m[:, None] * self.rigid_motion)).T    # (n_in, N+k)
+        freq = np.sqrt(np.maximum(values, 0.0))
+        return CoupledModes(frequencies_hz=np.broadcast_to(freq, (k, n + k)),
+                            participation=np.broadcast_to(participation,
+                                                          (k,) + participation.shape),
+                            mount_shapes=mount, delta_shapes=delta,
+                            rigid_motion=self.rigid_motion)
