@@ -17,7 +17,7 @@ import numpy as np
 from randvib_ros import __version__
 from randvib_ros.commands.common import Parser, parse_float_list
 from randvib_ros.commands.progress import QUIET_HELP, ProgressBar
-from randvib_ros.core.analysis import DEFAULT_DURATION_S, evaluate_component
+from randvib_ros.core.analysis import DEFAULT_DURATION_S, evaluate_assembly, evaluate_component
 from randvib_ros.core.damping import DEFAULT_DAMPING_RATIO, Damping
 from randvib_ros.core.design import (
     TEST_SPEC_MAX_BREAKPOINTS,
@@ -47,10 +47,13 @@ from randvib_ros.io.models import DEFAULT_MODEL, cutoff_for_psd, load_model
 from randvib_ros.io.output_files import CSV_SUFFIXES, PLOT_SUFFIXES, OutputPath
 from randvib_ros.io.psd_files import DEFAULT_PSD, resolve_psd
 from randvib_ros.io.report import (
+    assembly_text,
+    assembly_to_dict,
     curve_to_dict,
     derived_spec_text,
     derived_spec_to_dict,
     envelope_text,
+    excitation_text,
     inputs_text,
     inputs_to_dict,
     load_to_dict,
@@ -62,6 +65,9 @@ from randvib_ros.io.report import (
     tuning_text,
     tuning_to_dict,
 )
+
+COMPONENT_FORM = "'node=N,direction=D,fc=F,mu=M' (or mass=M [kg] instead of mu=M [-])"
+"""How a --component reads."""
 
 DEFAULT_ENVELOPE_MU = '1e-6,1e-5,1e-4,1e-3,3e-3,1e-2,3e-2,0.1'
 
@@ -153,8 +159,9 @@ def _add_placement_options(parser, node_required: bool = True):
                              '.pdf or .svg')
 
 
-def _add_mass_options(parser, many: bool, default_mu: str | None = None):
-    mass = parser.add_mutually_exclusive_group(required=default_mu is None)
+def _add_mass_options(parser, many: bool, default_mu: str | None = None,
+                      required: bool = True):
+    mass = parser.add_mutually_exclusive_group(required=required and default_mu is None)
     mass.add_argument('--mass', help='component mass m_c [kg]' + (', comma list' if many else ''))
     mass.add_argument('--mu', default=default_mu,
                       help='mass ratio mu = m_c / structure mass [-]'
@@ -190,22 +197,30 @@ def build_parser() -> argparse.ArgumentParser:
     _add_model_options(modes)
     modes.set_defaults(func=run_modes)
 
-    evaluate = _command(sub, 'evaluate', 'one component: sigma, PSDs, Miles, force', (
+    evaluate = _command(sub, 'evaluate', 'components: sigma, PSDs, Miles, force', (
         'One component on the structure: the RMS absolute acceleration of the component\n'
         '(sigma, by the coupled modal method), its 3-sigma peak and its expected largest\n'
         "peak over --duration, Miles' estimate, the RMS acceleration of the mount with and\n"
         'without the component, the RMS force in the connection and the coupled\n'
-        'frequencies. --test-spec derives a test specification enveloping the mount PSD\n'
+        'frequencies. Several --component options put several components on the\n'
+        'structure at once, each also evaluated alone. --test-spec derives a test specification enveloping the mount PSD\n'
         'by the conventions of GEVS and NASA-STD-7001 (at most '
         f'{TEST_SPEC_MAX_BREAKPOINTS} breakpoints, slopes within\n'
         f'+/-{TEST_SPEC_MAX_SLOPE_DB_PER_OCTAVE:g} dB/oct, the minimum workmanship level as '
         'a floor).\n' + UNITS_NOTE),
         '  randvib evaluate --node 8 --direction x --fc 144.4 --mu 0.001\n'
-        '  randvib evaluate --node 8 --fc 144.4 --mass 0.7 --test-spec 6 --plot spec.pdf')
+        '  randvib evaluate --node 8 --fc 144.4 --mass 0.7 --test-spec 6 --plot spec.pdf\n'
+        '  randvib evaluate --component node=8,fc=144.4,mu=0.001 '
+        '--component node=11,fc=391.7,mass=0.7')
     _add_model_options(evaluate)
-    _add_placement_options(evaluate)
-    evaluate.add_argument('--fc', required=True, help='hard-mounted frequency f_c [Hz]')
-    _add_mass_options(evaluate, many=False)
+    _add_placement_options(evaluate, node_required=False)
+    evaluate.add_argument('--fc', help='hard-mounted frequency f_c [Hz]')
+    _add_mass_options(evaluate, many=False, required=False)
+    evaluate.add_argument('--component', action='append', default=[], metavar='SPEC',
+                          help="one of several components on the structure at once, "
+                               f'{COMPONENT_FORM}; direction defaults to --direction; repeat '
+                               'for each component, instead of --node, --fc and --mass or '
+                               '--mu')
     evaluate.add_argument('--duration', type=float, default=DEFAULT_DURATION_S,
                           help='duration of the expected largest peak [s] (default 120)')
     evaluate.add_argument('--test-spec', type=int, default=0, metavar='N',
@@ -393,7 +408,14 @@ def run_modes(args) -> int:
 
 
 def run_evaluate(args) -> int:
-    """Evaluate one component and print the result."""
+    """Evaluate one component, or several at once (--component), and print the result."""
+    if args.component:
+        return run_assembly(args)
+    for field in ('node', 'fc'):
+        require(getattr(args, field) is not None, field,
+                'be given (or components by --component)', None)
+    require(bool(args.mass or args.mu), 'mass or mu', 'be given (or components by --component)',
+            None)
     model, psd = _model_and_psd(args)
     fc = parse_float_list(args.fc, 'fc', log_range=False)
     if fc.size != 1:
@@ -436,6 +458,53 @@ def run_evaluate(args) -> int:
     if derived is not None:
         print('\n'.join(derived_spec_text(data['test_spec'])))
     return 0
+
+
+def run_assembly(args) -> int:
+    """Several components on the structure at once, each beside its value alone."""
+    for field in ('node', 'fc', 'mass', 'mu', 'test_spec'):
+        require(not getattr(args, field), field,
+                'not be given with --component (each component gives its own)',
+                getattr(args, field))
+    model, psd = _model_and_psd(args)
+    mounted = [parse_component(text, args) for text in args.component]
+    assembly = evaluate_assembly(model, psd, mounted, duration_s=args.duration)
+    first = assembly.components[0].case
+    inputs = _inputs(args, model, psd)
+    inputs['excitation'] = excitation_text(first.excitation)
+    inputs['components'] = len(mounted)
+    inputs['modes']['used'] = first.selection.numbers
+    data = {'inputs': inputs, **assembly_to_dict(assembly)}
+
+    def draw(plots):
+        plots.plot_assembly(assembly, args.plot, inputs=inputs)
+
+    if _emit(args, data, draw):
+        return 0
+    print('\n'.join(inputs_text(inputs)))
+    print('\n'.join(assembly_text(data)))
+    return 0
+
+
+def parse_component(text: str, args) -> tuple[PlacementSpec, ComponentSpec]:
+    """One --component: its placement (the command's options for the rest) and component."""
+    fields = [item.partition('=') for item in text.split(',') if item.strip()]
+    keys = {key.strip().lower(): value.strip() for key, sign, value in fields if sign}
+    require(len(keys) == len(fields) and set(keys) <= {'node', 'direction', 'fc', 'mu', 'mass'}
+            and {'node', 'fc'} <= set(keys) and len({'mu', 'mass'} & set(keys)) == 1,
+            'component', f'be {COMPONENT_FORM}', text)
+    try:
+        node = int(keys['node'])
+    except ValueError:
+        raise InputError(f'component node must be a node id (an integer), got '
+                         f'{keys["node"]!r} in {text!r}') from None
+    direction = keys.get('direction', args.direction)
+    require(direction in DIRECTIONS, 'component direction',
+            f'be one of {", ".join(DIRECTIONS)}', direction)
+    mass = ({'component_mass': _one(keys['mass'], 'component mass')} if 'mass' in keys
+            else {'mu': _one(keys['mu'], 'component mu')})
+    return (_placement(args, node_id=node, direction=direction),
+            ComponentSpec(fc_hz=_one(keys['fc'], 'component fc'), **mass))
 
 
 def parse_spec_floor(text: str):

@@ -386,6 +386,34 @@ def flat_psd_response(system: CoupledSystem, damping: Damping, as_printed: bool,
     return mean_square, mount_square, second_moment, freq[0], psds[0], psds[1]
 
 
+def flat_psd_rows(modes: CoupledModes, damping: Damping, as_printed: bool, fc_hz: np.ndarray,
+                  flat_segments: tuple, grid: np.ndarray,
+                  input_psd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """
+    `flat_psd_response` of each row of solved coupled modes (batch (P,), f_c (P,) [Hz]).
+
+    Returns the (component, mount) mean squares and the component's second moment (P, 3)
+    [(m/s^2)^2, (m/s^2)^2 Hz^2] and the component and mount PSDs (P, 2, n)
+    [(m/s^2)^2/Hz], each row by the same compiled kernel as one component's.
+    """
+    paper = bool(as_printed)
+    fc = np.asarray(fc_hz, float)
+    zeta_c = damping.at(fc) if paper else fc
+    freq = np.ascontiguousarray(modes.frequencies_hz)
+    zeta = damping.at(freq)
+    participation = np.ascontiguousarray(modes.participation)
+    rigid = np.ascontiguousarray(np.broadcast_to(modes.rigid_motion,
+                                                 (len(fc), participation.shape[1])))
+    squares, psds = np.empty((len(fc), 3)), np.empty((len(fc), 2, len(grid)))
+    for p in range(len(fc)):
+        row = slice(p, p + 1)
+        squares[p], psds[p] = _flat_pair_response(
+            freq[row], participation[row], modes.mount_shapes[row], modes.delta_shapes[row],
+            rigid[row], zeta[row], fc[row], zeta_c[row], paper, *flat_segments, grid,
+            input_psd)
+    return squares, psds
+
+
 @kernel
 def _flat_pair_response(freq, participation, mount, delta, rigid, zeta, fc, zeta_c, paper,
                         f_lo, f_hi, level, grid, input_psd):

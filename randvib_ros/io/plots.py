@@ -20,7 +20,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 import numpy as np
 
-from randvib_ros.core.analysis import ComponentLoad
+from randvib_ros.core.analysis import AssemblyLoad, ComponentLoad
 from randvib_ros.core.design import DerivedSpec, MassAccelerationCurve, MountingRank, Tuning
 from randvib_ros.core.sweep import SweepGrid
 from randvib_ros.core.units import DIRECTIONS, accel_psd_to_g2, accel_to_g
@@ -378,6 +378,41 @@ def plot_tuning(tuning: Tuning, path: str | None = None, *, title: str = '',
         _log_axis(top.xaxis, mass * (2 * np.pi * low) ** 2 / scale, k_high / scale, scale=False)
         details = _input_lines(inputs, title) if inputs else [title]
         _title(fig, ax, f'Connection tuning for m_c = {mass:.4g} kg', details)
+        _legend(fig)
+        return _finish(fig, path)
+
+
+def plot_assembly(assembly: AssemblyLoad, path: str | None = None, *,
+                  inputs: dict | None = None) -> Figure:
+    """`plot_psds` of each component of an assembly, one axes each, with its PSD alone."""
+    loads = assembly.components
+    with _report_style():
+        width, height = FIGURE_SIZE_IN
+        fig = Figure(figsize=(width, 1.0 + 0.62 * height * len(loads)), layout='constrained')
+        axes = fig.subplots(len(loads), 1, sharex=True, squeeze=False)[:, 0]
+        for j, (ax, load, alone) in enumerate(zip(axes, loads, assembly.alone)):
+            _draw_psds(ax, load)
+            ax.plot(alone.freq_hz, np.maximum(accel_psd_to_g2(alone.component_psd), 1e-30),
+                    label='component alone on the structure',
+                    **dict(color='#009E73', ls=(0, (6, 2, 1, 2)), lw=1.2))
+            _psd_axes(ax, load, extra=(alone.component_psd,))
+            ax.set_title(f'{j + 1}: {_case_line(load)}: sigma {accel_to_g(load.sigma):.2f} g '
+                         f'(alone {accel_to_g(alone.sigma):.2f} g)', fontsize=FONT_SIZE_PT - 1)
+            for line in ax.get_lines():         # one legend for all: the same kinds of curve
+                label = line.get_label()
+                if j:
+                    line.set_label('_' + label)
+                elif label.startswith('f_c ='):
+                    line.set_label("the component's f_c")
+                elif label == 'mount, with the component':
+                    line.set_label('mount, with every component')
+            if j < len(loads) - 1:
+                ax.set_xlabel('')
+        fig.suptitle(f'Acceleration PSDs of {len(loads)} components on one structure',
+                     fontweight='bold')
+        if inputs:
+            axes[0].set_title('\n'.join([*_input_lines(inputs)[1:], axes[0].get_title()]),
+                              fontsize=FONT_SIZE_PT - 1)
         _legend(fig)
         return _finish(fig, path)
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from randvib_ros import __version__
-from randvib_ros.core.analysis import ComponentLoad
+from randvib_ros.core.analysis import AssemblyLoad, ComponentLoad
 from randvib_ros.core.damping import Damping, quality_factor
 from randvib_ros.core.design import (
     TEST_SPEC_MAX_BREAKPOINTS,
@@ -102,8 +102,12 @@ def inputs_text(inputs: dict) -> list[str]:
     model, psd = inputs['model'], inputs['psd']
     lines = [('model', f'{model["source"]} ({model["name"]}, {model["mode_count"]} modes, '
                        f'{model["total_mass_kg"]:.4g} kg; sha256 {model["sha256"][:16]})')]
-    where = (f'node {inputs["node_id"]} {inputs["direction"]}' if 'node_id' in inputs
-             else 'every free node and direction')
+    if 'node_id' in inputs:
+        where = f'node {inputs["node_id"]} {inputs["direction"]}'
+    elif 'components' in inputs:
+        where = f'{inputs["components"]} components at once, a row each below'
+    else:
+        where = 'every free node and direction'
     lines.append(('placement', f'{where}, excitation {inputs["excitation"]}'))
     if 'component' in inputs:
         lines.append(('component', component_text(inputs['component'])))
@@ -200,6 +204,44 @@ def load_to_dict(load: ComponentLoad, with_arrays: bool = True) -> dict:
             'interface_force_psd_n2_per_hz': _floats(load.interface_force_psd),
         })
     return out
+
+
+def assembly_to_dict(assembly: AssemblyLoad, with_arrays: bool = True) -> dict:
+    """
+    The `randvib evaluate --component ... --json` object: `components` in the given order.
+
+    Each component is `load_to_dict` of its load with all the others attached, plus its
+    sigma and interface sigma alone on the structure and the change they make [-].
+    """
+    components = []
+    for load, alone, change in zip(assembly.components, assembly.alone, assembly.interaction):
+        entry = load_to_dict(load, with_arrays)
+        entry.update({'alone_sigma_g': accel_to_g(alone.sigma),
+                      'alone_interface_sigma_g': accel_to_g(alone.interface_sigma),
+                      'interaction': float(change)})
+        if with_arrays:
+            entry['alone_component_psd_g2_per_hz'] = _floats(
+                accel_psd_to_g2(alone.component_psd))
+        components.append(entry)
+    return {'components': components,
+            'coupled_frequencies_hz': _floats(assembly.coupled_frequencies_hz),
+            'warnings': list(assembly.warnings)}
+
+
+def assembly_text(data: dict) -> list[str]:
+    """Text of `assembly_to_dict`: one row per component, then the coupled frequencies."""
+    lines = ['  # node dir   f_c [Hz]  m_c [kg]       mu   sigma [g]  alone [g]  change  '
+             'Miles [g]  mount [g]  bare [g]  force [N]']
+    for j, c in enumerate(data['components'], start=1):
+        lines.append(f'{j:3d} {c["node_id"]:4d} {c["direction"]:>3} {c["fc_hz"]:10.2f} '
+                     f'{c["component_mass_kg"]:9.4g} {c["mu"]:8.3g} {c["sigma_g"]:11.3f} '
+                     f'{c["alone_sigma_g"]:10.3f} {100 * c["interaction"]:+6.1f} % '
+                     f'{c["miles_sigma_g"]:9.3f} {c["interface_sigma_g"]:10.3f} '
+                     f'{c["bare_sigma_g"]:9.3f} {c["interface_force_rms_n"]:10.3f}')
+    coupled = data['coupled_frequencies_hz']
+    lines.append('coupled frequencies [Hz]: ' + ', '.join(f'{f:.1f}' for f in coupled[:10])
+                 + (', ...' if len(coupled) > 10 else ''))
+    return lines
 
 
 def sweep_to_dict(grid: SweepGrid) -> dict:

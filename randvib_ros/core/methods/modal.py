@@ -14,7 +14,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from randvib_ros.core.coupled import CoupledModes, component_transfer, flat_psd_response
+from randvib_ros.core.coupled import (
+    CoupledModes,
+    component_transfer,
+    flat_psd_response,
+    flat_psd_rows,
+)
 from randvib_ros.core.methods.protocol import AssemblyResponse, BatchMeanSquares, CoupledResponse
 from randvib_ros.core.psd import PsdSpec
 from randvib_ros.core.receptance import component_mean_square, tabulate_mount
@@ -112,6 +117,11 @@ class CoupledModalMethod:
         transfers formed from them as for one component, integrated exactly.
         """
         coupled = system.solve(component_mass, fc_hz)
+        if psd.is_flat:
+            squares, psds = flat_psd_rows(coupled, damping, self.as_printed, fc_hz,
+                                          psd.flat_segments, grid, input_psd)
+            return AssemblyResponse(squares[:, 0], squares[:, 1], squares[:, 2],
+                                    coupled.frequencies_hz[0], psds[:, 0], psds[:, 1])
         pair = component_transfer(coupled, damping, self.as_printed, fc_hz)
         moments = spectral_moments(pair, psd, (0, 2)).sum(axis=-1)          # (2, 2, k)
         component_psd, mount_psd = response_psd(pair, grid, input_psd)
