@@ -7,8 +7,10 @@ find_package(builtin_interfaces REQUIRED)
 
 # Interface files, relative to this folder. Sweep.action uses SweepResult.msg.
 set(randvib_interface_files
+  "msg/ComponentResult.msg"
   "msg/ModelInfo.msg"
   "msg/SweepResult.msg"
+  "srv/EvaluateAssembly.srv"
   "srv/EvaluateComponent.srv"
   "action/Sweep.action"
 )

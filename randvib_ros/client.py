@@ -11,6 +11,10 @@ lost when many clients share a service. `RandvibClient` wraps both for Python ca
         response = client.evaluate(node_id=8, direction='x', mass_ratio=0.001,
                                    hard_mounted_frequency=144.4)      # [-], [Hz]
         print(response.sigma_g)                                         # [g]
+        both = client.evaluate_assembly(node_id=[8, 7], direction=['x', 'x'],
+                                        hard_mounted_frequency=[145.0, 145.0],
+                                        mass_ratio=[0.01, 0.01])
+        print([c.sigma_g for c in both.components])                     # [g]
         answer = client.sweep(node_id=8, direction='x', fc_hz=[100.0, 150.0], mu=[0.01])
         print(answer.result.result.envelope_sigma_g)                    # [g]
 """
@@ -23,6 +27,7 @@ from randvib_ros.node.client import (
     NodeUnavailable,
     RandvibClient,
     action_client_qos,
+    assembly_client,
     call_with_resends,
     client_qos,
     evaluate_client,
@@ -31,5 +36,6 @@ from randvib_ros.node.client import (
 )
 
 __all__ = ['DEFAULT_TARGET', 'ClientError', 'GoalRejected', 'NoAnswer', 'NodeUnavailable',
-           'RandvibClient', 'action_client_qos', 'call_with_resends', 'client_qos',
+           'RandvibClient', 'action_client_qos', 'assembly_client', 'call_with_resends',
+           'client_qos',
            'evaluate_client', 'resolve_name', 'sweep_client']

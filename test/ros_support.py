@@ -29,6 +29,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from randvib_ros.node.client import (
+    assembly_client,
     call_with_resends,
     evaluate_client,
     get_parameters,
@@ -97,6 +98,7 @@ class Client:
         self.executor.add_node(self.node)
         self.target = target.rstrip('/')
         self.evaluate = evaluate_client(self.node, self.target)
+        self.assembly = assembly_client(self.node, self.target)
         self.sweep = sweep_client(self.node, self.target)
 
     def wait_ready(self, timeout_s: float = STARTUP_TIMEOUT_S) -> None:
@@ -114,6 +116,14 @@ class Client:
         """One evaluate request with these fields (sent again if its answer is lost)."""
         return call_with_resends(self.executor, self.evaluate,
                                  EvaluateComponent.Request(**fields), timeout_s)
+
+    def call_assembly(self, timeout_s: float = TIMEOUT_S, **fields):
+        """One evaluate_assembly request with these fields (sent again if its answer is lost)."""
+        from randvib_interfaces.srv import EvaluateAssembly
+
+        assert self.assembly.wait_for_service(timeout_sec=timeout_s), 'no assembly service'
+        return call_with_resends(self.executor, self.assembly,
+                                 EvaluateAssembly.Request(**fields), timeout_s)
 
     def get_parameters(self, *names: str) -> dict:
         """The node's values of the parameters `names`, by name."""

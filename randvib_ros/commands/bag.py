@@ -68,7 +68,8 @@ def register(subparsers) -> None:
                         help=f'node whose topics to record (default {DEFAULT_TARGET})')
     record.add_argument('--topics', nargs='+', default=None,
                         help='topics (relative to --target or absolute; default: model_info, '
-                             'sweep_results, evaluate_component/_service_event)')
+                             'sweep_results and the evaluate_component and evaluate_assembly '
+                             'service events)')
     record.add_argument('--duration', type=float, default=None,
                         help='stop after this many seconds (default: at Ctrl-C)')
     record.add_argument('--max-bag-size', type=int, default=0,

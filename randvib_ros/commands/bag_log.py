@@ -268,21 +268,17 @@ def verify_log(reader: LogReader, sweeps: bool = True, progress=None) -> VerifyR
     `progress(done, total)`, if given, is called as each message (service event or sweep
     result) has been dealt with.
     """
-    from randvib_ros.core.analysis import evaluate_component
     from randvib_ros.core.errors import RandvibWarning
-    from randvib_ros.messages.convert import (
-        request_to_specs,
-        response_from_error,
-        response_from_load,
-    )
 
     report = VerifyReport()
     settings_at = _Settings(reader, report)
-    response_fields = None
+    response_fields: dict[str, list[str]] = {}
     pending: dict[tuple, tuple] = {}
     topics = [t for f in reader.summary() for t in f.topics.values()]
-    event_topics = {t.name for t in topics if is_service_event(t.name, t.type_name)
-                    and t.type_name.endswith('EvaluateComponent_Event')}
+    services = {t.name: t.type_name.rsplit('/', 1)[-1][:-len('_Event')] for t in topics
+                if is_service_event(t.name, t.type_name)
+                and t.type_name.endswith(tuple(f'/{name}_Event' for name in RECOMPUTED))}
+    event_topics = set(services)
     sweep_topics = {t.name for t in topics if t.type_name == 'randvib_interfaces/msg/SweepResult'}
     total = sum(t.message_count for t in topics if t.name in event_topics | sweep_topics)
     with warnings.catch_warnings():
@@ -305,26 +301,84 @@ def verify_log(reader: LogReader, sweeps: bool = True, progress=None) -> VerifyR
                 report.unpaired += 1
                 continue
             request, stamp = pending.pop(key)
-            settings = settings_at.at(stamp)
-            try:
-                recomputed = response_from_load(evaluate_component(
-                    settings.model, settings.psd, *request_to_specs(request, settings),
-                    placements=settings.placements))
-            except RandvibError as exc:
-                recomputed = response_from_error(str(exc))
+            service = services[message.topic]
+            recomputed = RECOMPUTED[service](request, settings_at.at(stamp))
             logged = decoded.response[0]
-            if response_fields is None:
-                response_fields, missing = compared_fields(recomputed, logged)
+            if service not in response_fields:
+                response_fields[service], missing = compared_fields(recomputed, logged)
                 if missing:
-                    report.notes.append('response fields not in the log (recorded before they '
-                                        f'existed), not compared: {", ".join(missing)}')
+                    report.notes.append(f'{service} response fields not in the log (recorded '
+                                        f'before they existed), not compared: '
+                                        f'{", ".join(missing)}')
             report.requests += 1
-            where = f'request {info.sequence_number} at {stamp / 1e9:.6f} s'
-            for name in response_fields:
-                _note(report.evaluate, name, getattr(logged, name), getattr(recomputed, name),
-                      where)
+            where = f'{service} request {info.sequence_number} at {stamp / 1e9:.6f} s'
+            for name in response_fields[service]:
+                for field_name, old, new in _field_values(name, getattr(logged, name),
+                                                          getattr(recomputed, name)):
+                    _note(report.evaluate, field_name, old, new, where)
     report.unpaired += len(pending)
     return report
+
+
+def _recompute_component(request, settings):
+    """An `EvaluateComponent` response recomputed with the current code."""
+    from randvib_ros.core.analysis import evaluate_component
+    from randvib_ros.messages.convert import (
+        request_to_specs,
+        response_from_error,
+        response_from_load,
+    )
+
+    try:
+        return response_from_load(evaluate_component(
+            settings.model, settings.psd, *request_to_specs(request, settings),
+            placements=settings.placements))
+    except RandvibError as exc:
+        return response_from_error(str(exc))
+
+
+def _recompute_assembly(request, settings):
+    """An `EvaluateAssembly` response recomputed with the current code."""
+    from randvib_interfaces.srv import EvaluateAssembly
+
+    from randvib_ros.core.analysis import evaluate_assembly
+    from randvib_ros.messages.convert import (
+        assembly_request_to_specs,
+        response_from_assembly,
+        response_from_error,
+    )
+
+    try:
+        return response_from_assembly(evaluate_assembly(
+            settings.model, settings.psd, assembly_request_to_specs(request, settings),
+            placements=settings.placements))
+    except RandvibError as exc:
+        return response_from_error(str(exc), EvaluateAssembly)
+
+
+RECOMPUTED = {'EvaluateComponent': _recompute_component, 'EvaluateAssembly': _recompute_assembly}
+"""The logged services `verify` recomputes: their response from a request and the settings."""
+
+
+def _field_values(name: str, logged, recomputed):
+    """
+    (field, logged, recomputed) to compare for one response field.
+
+    A list of messages (an assembly's `components`) gives each of their fields, the
+    components' values one after the other, as 'components.sigma_g'.
+    """
+    messages = [value for value in (logged, recomputed) if isinstance(value, list) and value
+                and hasattr(value[0], 'get_fields_and_field_types')]
+    if not messages:
+        return [(name, logged, recomputed)]
+
+    def joined(values, field_name):
+        return np.concatenate([np.atleast_1d(np.asarray(getattr(m, field_name), float))
+                               for m in values]) if values else np.zeros(0)
+
+    return [(f'{name}.{field_name}', joined(logged, field_name),
+             joined(recomputed, field_name))
+            for field_name in messages[0][0].get_fields_and_field_types()]
 
 
 def _reported(items, total: int, progress):

@@ -15,11 +15,11 @@ import re
 
 import numpy as np
 from randvib_interfaces.action import Sweep
-from randvib_interfaces.msg import ModelInfo, SweepResult
-from randvib_interfaces.srv import EvaluateComponent
+from randvib_interfaces.msg import ComponentResult, ModelInfo, SweepResult
+from randvib_interfaces.srv import EvaluateAssembly, EvaluateComponent
 
-from randvib_ros.core.analysis import ComponentLoad
-from randvib_ros.core.errors import InputError
+from randvib_ros.core.analysis import MAX_ASSEMBLY_COMPONENTS, AssemblyLoad, ComponentLoad
+from randvib_ros.core.errors import InputError, require
 from randvib_ros.core.modal import MAX_MODE_SPEC_CHARS, ModalModel
 from randvib_ros.core.placement import PlacementSpec
 from randvib_ros.core.psd import PsdSpec
@@ -50,13 +50,18 @@ def service_text(text: str) -> str:
     return _CORE_NAMES.sub(lambda match: SERVICE_FIELDS[match.group(1)], text)
 
 
-def check_request_text(message) -> None:
-    """Refuse a request or goal whose string fields exceed `REQUEST_TEXT_LIMITS`."""
+def check_request_text(message, per_component: bool = False) -> None:
+    """
+    Refuse a request or goal whose string fields exceed `REQUEST_TEXT_LIMITS`.
+
+    `per_component`: `direction` is a list, one string per component (`EvaluateAssembly`).
+    """
     for field, limit in REQUEST_TEXT_LIMITS.items():
-        length = len(getattr(message, field))
-        if length > limit:
-            raise InputError(f'{field} must be at most {limit} characters, got {length} '
-                             'characters')
+        values = getattr(message, field)
+        for value in (values if per_component and field == 'direction' else [values]):
+            if len(value) > limit:
+                raise InputError(f'{field} must be at most {limit} characters, got '
+                                 f'{len(value)} characters')
 
 
 def float_array(values) -> array.array:
@@ -134,9 +139,76 @@ def response_from_load(load: ComponentLoad, response: EvaluateComponent.Response
     return out
 
 
-def response_from_error(message: str) -> EvaluateComponent.Response:
-    """The service response for a refused request: `success` false and the one-line reason."""
-    return EvaluateComponent.Response(success=False, message=service_text(message))
+def response_from_error(message: str, service=EvaluateComponent) -> EvaluateComponent.Response:
+    """A refused request's response (of `service`): `success` false and the one-line reason."""
+    return service.Response(success=False, message=service_text(message))
+
+
+ASSEMBLY_ARRAYS = ('node_id', 'direction', 'hard_mounted_frequency', 'component_mass',
+                   'mass_ratio')
+"""The per-component fields of an `EvaluateAssembly` request, one value per component."""
+
+
+def assembly_request_to_specs(request: EvaluateAssembly.Request, defaults: NodeSettings
+                              ) -> list[tuple[PlacementSpec, ComponentSpec]]:
+    """
+    The (placement, component) pairs of `evaluate_assembly` for a request.
+
+    Every per-component array holds one value per component (`component_mass` and
+    `mass_ratio` may be empty: all zero); the shared fields are read as for one component.
+    Refused with an `InputError` from the arrays' lengths, before any is read.
+    """
+    count = len(request.node_id)
+    require(1 <= count <= MAX_ASSEMBLY_COMPONENTS, 'node_id',
+            f'hold one value per component, 1 to {MAX_ASSEMBLY_COMPONENTS}', count)
+    for field in ASSEMBLY_ARRAYS[1:]:
+        length = len(getattr(request, field))
+        require(length == count or (length == 0 and field in ('component_mass', 'mass_ratio')),
+                field, f'hold one value per component ({count}, as node_id)', length)
+    check_request_text(request, per_component=True)
+    masses = list(request.component_mass) or [0.0] * count
+    ratios = list(request.mass_ratio) or [0.0] * count
+    shared = _overrides(request.damping_ratio, request.modes, request.method, defaults)
+    return [(PlacementSpec(node_id=int(node), direction=direction,
+                           excitation=request.excitation_direction, **shared),
+             ComponentSpec(fc_hz=float(fc), mu=float(ratio), component_mass=float(mass)))
+            for node, direction, fc, mass, ratio in zip(
+                request.node_id, request.direction, request.hard_mounted_frequency, masses,
+                ratios)]
+
+
+def response_from_assembly(assembly: AssemblyLoad,
+                           response: EvaluateAssembly.Response | None = None
+                           ) -> EvaluateAssembly.Response:
+    """The assembly service's response: per component as `response_from_load`, in order."""
+    out = EvaluateAssembly.Response() if response is None else response
+    out.success = True
+    out.message = ''
+    components = []
+    for load, alone in zip(assembly.components, assembly.alone):
+        components.append(ComponentResult(
+            sigma_g=float(accel_to_g(load.sigma)),
+            alone_sigma_g=float(accel_to_g(alone.sigma)),
+            peak_g=float(accel_to_g(load.peak_3sigma)),
+            expected_peak_g=float(accel_to_g(load.expected_peak)),
+            peak_duration_s=float(load.duration_s),
+            miles_sigma_g=float(accel_to_g(load.miles_sigma)),
+            miles_ratio=float(load.miles_ratio),
+            interface_sigma_g=float(accel_to_g(load.interface_sigma)),
+            alone_interface_sigma_g=float(accel_to_g(alone.interface_sigma)),
+            bare_sigma_g=float(accel_to_g(load.bare_sigma)),
+            interface_force_rms_n=float(load.interface_force_rms),
+            component_mass_used=float(load.case.component_mass),
+            mass_ratio_used=float(load.case.mu),
+            interface_psd=float_array(accel_psd_to_g2(load.interface_psd)),
+            component_psd=float_array(accel_psd_to_g2(load.component_psd))))
+    out.components = components
+    first = assembly.components[0]
+    out.frequency_hz = float_array(first.freq_hz)
+    out.modes_used = uint_array(first.modes_used)
+    out.coupled_frequencies_hz = float_array(assembly.coupled_frequencies_hz)
+    out.warnings = [service_text(note) for note in assembly.warnings]
+    return out
 
 
 @dataclass(frozen=True)

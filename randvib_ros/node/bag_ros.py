@@ -3,7 +3,8 @@
 
 `record` subscribes with `raw=True` (the CDR bytes as they arrive, what rosbag2 stores) to a
 node's topics and writes the same layout as the node's own recording: `~/model_info`,
-`~/sweep_results` and `~/evaluate_component/_service_event` (published only while the
+`~/sweep_results`, `~/evaluate_component/_service_event` and
+`~/evaluate_assembly/_service_event` (published only while the
 node's `service_introspection` parameter is 'contents'), plus a `randvib` metadata record
 built from the node's parameters (asked once, at start) and its model info.
 
@@ -46,6 +47,8 @@ NODE_TOPICS = {
     'sweep_results': ('randvib_interfaces/msg/SweepResult', True),
     'evaluate_component' + SERVICE_EVENT_SUFFIX:
         ('randvib_interfaces/srv/EvaluateComponent_Event', False),
+    'evaluate_assembly' + SERVICE_EVENT_SUFFIX:
+        ('randvib_interfaces/srv/EvaluateAssembly_Event', False),
 }
 """A randvib node's recorded topics (relative to the node): type, latched."""
 

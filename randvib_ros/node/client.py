@@ -21,7 +21,7 @@ import threading
 import time
 
 from randvib_interfaces.action import Sweep
-from randvib_interfaces.srv import EvaluateComponent
+from randvib_interfaces.srv import EvaluateAssembly, EvaluateComponent
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
 import rclpy
@@ -104,6 +104,12 @@ def resolve_name(target: str, name: str) -> str:
 def evaluate_client(node: Node, target: str = DEFAULT_TARGET):
     """A client of `<target>/evaluate_component` on `node`, with `client_qos()`."""
     return node.create_client(EvaluateComponent, resolve_name(target, 'evaluate_component'),
+                              qos_profile=client_qos())
+
+
+def assembly_client(node: Node, target: str = DEFAULT_TARGET):
+    """A client of `<target>/evaluate_assembly` on `node`, with `client_qos()`."""
+    return node.create_client(EvaluateAssembly, resolve_name(target, 'evaluate_assembly'),
                               qos_profile=client_qos())
 
 
@@ -336,6 +342,7 @@ class RandvibClient:
         self._stack = contextlib.ExitStack()
         self.node, self.executor = self._stack.enter_context(client_node(kind, context))
         self._evaluate = evaluate_client(self.node, target)
+        self._assembly = assembly_client(self.node, target)
         self._sweep = sweep_client(self.node, target)
         self._stack.callback(self._sweep.destroy)
         self._sweep_name = resolve_name(target, 'sweep')
@@ -369,13 +376,22 @@ class RandvibClient:
         Returns the response whatever its `success` (a refused request is an answer, with
         its reason in `message`); raises `NodeUnavailable` or `NoAnswer`.
         """
-        if request is None:
-            request = EvaluateComponent.Request(**fields)
+        return self._call(self._evaluate, request or EvaluateComponent.Request(**fields))
+
+    def evaluate_assembly(self, request: EvaluateAssembly.Request | None = None, **fields
+                          ) -> EvaluateAssembly.Response:
+        """
+        Several components at once: `request`, or one built from `fields` (one list per
+        per-component field, `node_id=[8, 7]`); answered and raising as `evaluate`.
+        """
+        return self._call(self._assembly, request or EvaluateAssembly.Request(**fields))
+
+    def _call(self, client, request):
         with self._lock:
-            if not self._evaluate.wait_for_service(timeout_sec=self.timeout_s):
-                raise NodeUnavailable(f'service {self._evaluate.srv_name} not available '
+            if not client.wait_for_service(timeout_sec=self.timeout_s):
+                raise NodeUnavailable(f'service {client.srv_name} not available '
                                       f'after {self.timeout_s:g} s')
-            return call_with_resends(self.executor, self._evaluate, request, self.timeout_s,
+            return call_with_resends(self.executor, client, request, self.timeout_s,
                                      self.resends)
 
     def get_parameters(self, names: Iterable[str]) -> dict[str, object]:

@@ -12,7 +12,6 @@ import dataclasses
 import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
-from randvib_interfaces.srv import EvaluateComponent
 
 from randvib_ros import __version__
 from randvib_ros.messages.convert import model_info_from_model
@@ -31,16 +30,21 @@ def recording_config(settings) -> RecordingConfig | None:
 
 class LogSession:
     """
-    The recording of `node`'s evaluate calls (on `event_topic`) and of its latched topics.
+    The recording of `node`'s service calls and of its latched topics.
 
-    Faults are logged once and published as ERROR on /diagnostics by `status`.
+    `services` holds (service type, its event topic) for each logged service, the evaluate
+    service first. Faults are logged once and published as ERROR on /diagnostics by `status`.
     """
 
-    def __init__(self, node, status: RecordingStatus, event_topic: Topic) -> None:
+    def __init__(self, node, status: RecordingStatus, services: list[tuple[type, Topic]]
+                 ) -> None:
         self._node = node
         self._status = status
-        self._event_topic = event_topic
-        self.recorder = NodeRecorder(self._report_fault, EvaluateComponent, event_topic.name)
+        self._event_topics = [topic for _, topic in services]
+        (srv_type, topic), *others = services
+        self.recorder = NodeRecorder(self._report_fault, srv_type, topic.name)
+        for srv_type, topic in others:
+            self.recorder.add_service(srv_type, topic.name)
         """The MCAP recorder (its `files`, `failed` and `config`)."""
 
     def apply(self, topics: ResultTopics, settings, previous=None) -> None:
@@ -63,7 +67,7 @@ class LogSession:
                 self.recorder.stop()
                 self._report(DiagnosticStatus.OK, f'recording to {before.path} stopped')
             return
-        self.recorder.start(config, [*topics.log_topics(), self._event_topic],
+        self.recorder.start(config, [*topics.log_topics(), *self._event_topics],
                             initial=topics.latched(time.time_ns()),
                             metadata=self._metadata(topics, settings))
         if self.recorder.active:

@@ -10,7 +10,8 @@ over, as a chunk of its own, before the callback returns: so before the response
 the sweep result published.
 Each evaluate call becomes two `EvaluateComponent_Event` messages (REQUEST_RECEIVED with
 the request, RESPONSE_SENT with the response) with the same `sequence_number`, the node's
-count of calls since it started; rclpy hands a service callback no client identity, so
+count of calls since it started (an assembly call two `EvaluateAssembly_Event` messages on
+that service's event topic, counted on their own); rclpy hands a service callback no client identity, so
 `client_gid` is all zeros.
 
 A write fault (folder not writable, disk full) is logged once; recording then stops while
@@ -76,7 +77,8 @@ class NodeRecorder:
     srv_type : type
         The evaluate service type (its `.Event` is the logged event message).
     event_topic : str
-        The service's event topic name.
+        The service's event topic name. Another service's calls are logged on theirs once
+        `add_service` names it.
 
     """
 
@@ -84,10 +86,11 @@ class NodeRecorder:
         from service_msgs.msg import ServiceEventInfo
 
         self._report = report
-        self._srv_type = srv_type
         self._event_info = ServiceEventInfo
         self.event_topic = event_topic
-        self._sequence = itertools.count(1)
+        self._services: dict[str, type] = {}        # event topic -> service type
+        self._sequences: dict[str, itertools.count] = {}
+        self.add_service(srv_type, event_topic)
         self._pending: collections.deque | None = None    # waiting messages, None = closed
         self._writer: LogWriter | None = None
         self._write_lock = threading.Lock()                  # held while writing
@@ -98,7 +101,12 @@ class NodeRecorder:
         self.files: list = []
         self.failed: str | None = None
         self._dropped = 0
-        self._events = None
+        self._events: dict[str, dict] = {}
+
+    def add_service(self, srv_type, event_topic: str) -> None:
+        """Log the calls of another service, `srv_type`'s events on `event_topic`."""
+        self._services[event_topic] = srv_type
+        self._sequences[event_topic] = itertools.count(1)
 
     @property
     def active(self) -> bool:
@@ -162,10 +170,15 @@ class NodeRecorder:
                 self._fail(exc)
                 self._writer = None
 
-    def evaluation(self, request, response, received_ns: int, sent_ns: int) -> None:
-        """Record one evaluate call (request received at, response sent at [ns])."""
-        self._put(('evaluation', request, response, received_ns, sent_ns,
-                   next(self._sequence)))
+    def evaluation(self, request, response, received_ns: int, sent_ns: int,
+                   event_topic: str | None = None) -> None:
+        """
+        Record one service call (request received at, response sent at [ns]), as events on
+        `event_topic` (default: the evaluate service's).
+        """
+        topic = self.event_topic if event_topic is None else event_topic
+        self._put(('evaluation', topic, request, response, received_ns, sent_ns,
+                   next(self._sequences[topic])))
 
     def message(self, topic: str, message, stamp_ns: int | None = None) -> None:
         """Record a published message (at `stamp_ns`, default now [ns since the epoch])."""
@@ -249,13 +262,16 @@ class NodeRecorder:
             pending.clear()
         self.files = writer.files
 
-    def _write_evaluation(self, writer, serialize, request, response, received_ns: int,
-                          sent_ns: int, sequence: int, flush: bool = True) -> None:
-        if self._events is None:        # built once: constructing them costs ~30 us a call
-            self._events = {kind: self._srv_type.Event(info=self._event_info(event_type=kind))
-                            for kind in (REQUEST_RECEIVED, RESPONSE_SENT)}
+    def _write_evaluation(self, writer, serialize, topic: str, request, response,
+                          received_ns: int, sent_ns: int, sequence: int,
+                          flush: bool = True) -> None:
+        events = self._events.get(topic)
+        if events is None:              # built once: constructing them costs ~30 us a call
+            events = self._events[topic] = {
+                kind: self._services[topic].Event(info=self._event_info(event_type=kind))
+                for kind in (REQUEST_RECEIVED, RESPONSE_SENT)}
         for kind, stamp in ((REQUEST_RECEIVED, received_ns), (RESPONSE_SENT, sent_ns)):
-            event = self._events[kind]
+            event = events[kind]
             event.info.sequence_number = sequence
             event.info.stamp.sec, event.info.stamp.nanosec = divmod(stamp, 1_000_000_000)
             if kind == REQUEST_RECEIVED:
@@ -265,7 +281,7 @@ class NodeRecorder:
             data = serialize(event)
             event.request, event.response = [], []
             # The pair shares a chunk: a flush, if any, after the response.
-            writer.write(self.event_topic, data, stamp, sequence=sequence,
+            writer.write(topic, data, stamp, sequence=sequence,
                          flush=flush and kind == RESPONSE_SENT)
 
     def _fail(self, exc: RecordingError) -> None:

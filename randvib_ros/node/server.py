@@ -8,6 +8,8 @@ Run it with the `randvib_node` entry point or ``python -m randvib_ros.node.serve
 Names (under the node's namespace and name, `/randvib/` by default):
 
 - service ``~/evaluate_component`` (randvib_interfaces/srv/EvaluateComponent);
+- service ``~/evaluate_assembly`` (randvib_interfaces/srv/EvaluateAssembly): several
+  components at once, each beside its value alone;
 - action ``~/sweep`` (randvib_interfaces/action/Sweep): feedback = fraction done, cancel
   honoured between chunks of the sweep, one sweep at a time (later goals wait their turn);
 - topics ``~/sweep_results`` (randvib_interfaces/msg/SweepResult, every finished sweep) and
@@ -16,7 +18,8 @@ Names (under the node's namespace and name, `/randvib/` by default):
 With the `log_path` parameter set, the node records to an MCAP log (rosbag2 layout, see
 `randvib_ros.node.recorder`): every evaluate request and response as service events on
 ``~/evaluate_component/_service_event``, every sweep result, the model info, and a metadata
-record of the package version, model and parameters in force; `log_max_size` and
+record of the package version, model and parameters in force (assembly calls likewise on
+``~/evaluate_assembly/_service_event``); `log_max_size` and
 `log_max_duration` split it into numbered files. `log_flush` says when the log reaches the
 operating system: 'chunk' (a chunk of up to 1 MiB or 1 s at a time, after the responses go
 out), 'message' (each evaluate call, sweep result and model info as a chunk of its own,
@@ -42,7 +45,7 @@ import time
 import warnings
 
 from randvib_interfaces.action import Sweep
-from randvib_interfaces.srv import EvaluateComponent
+from randvib_interfaces.srv import EvaluateAssembly, EvaluateComponent
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
@@ -60,11 +63,13 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.service_introspection import ServiceIntrospectionState
 
-from randvib_ros.core.analysis import evaluate_component
+from randvib_ros.core.analysis import evaluate_assembly, evaluate_component
 from randvib_ros.core.errors import RandvibError, RandvibWarning, show
 from randvib_ros.core.warm_up import warm_up
 from randvib_ros.messages.convert import (
+    assembly_request_to_specs,
     request_to_specs,
+    response_from_assembly,
     response_from_error,
     response_from_load,
 )
@@ -196,10 +201,15 @@ class RandvibNode(Node):
         self._evaluate_srv = self.create_service(
             EvaluateComponent, '~/evaluate_component', self.on_evaluate,
             qos_profile=service_qos(), callback_group=self.evaluate_group)
-        event_topic = make_topic(service_event_topic(self._evaluate_srv.service_name),
-                                 ros_type_name(EvaluateComponent.Event),
-                                 depth=REQUEST_QUEUE_DEPTH)
-        self._log = LogSession(self, RecordingStatus(self, latched_qos()), event_topic)
+        self._assembly_srv = self.create_service(
+            EvaluateAssembly, '~/evaluate_assembly', self.on_evaluate_assembly,
+            qos_profile=service_qos(), callback_group=self.evaluate_group)
+        self._assembly_events = service_event_topic(self._assembly_srv.service_name)
+        self._log = LogSession(self, RecordingStatus(self, latched_qos()), [
+            (srv_type, make_topic(service_event_topic(service.service_name),
+                                  ros_type_name(srv_type.Event), depth=REQUEST_QUEUE_DEPTH))
+            for srv_type, service in ((EvaluateComponent, self._evaluate_srv),
+                                      (EvaluateAssembly, self._assembly_srv))])
         self._topics = ResultTopics(self, self._log.recorder, latched_qos())
         self._log.apply(self._topics, self._settings)
         self._apply_introspection()
@@ -311,12 +321,13 @@ class RandvibNode(Node):
         self._topics.publish_model_info(self._settings.model)
 
     def _apply_introspection(self) -> None:
-        """Publish (or not) the evaluate service's events, as `service_introspection` says."""
+        """Publish (or not) the evaluate services' events, as `service_introspection` says."""
         state = {'off': ServiceIntrospectionState.OFF,
                  'metadata': ServiceIntrospectionState.METADATA,
                  'contents': ServiceIntrospectionState.CONTENTS}[
                      self._settings.service_introspection]
-        self._evaluate_srv.configure_introspection(self.get_clock(), service_qos(), state)
+        for service in (self._evaluate_srv, self._assembly_srv):
+            service.configure_introspection(self.get_clock(), service_qos(), state)
 
     # --- the evaluate service ---------------------------------------------------------------
 
@@ -338,6 +349,23 @@ class RandvibNode(Node):
         else:
             response = response_from_load(load, response)
         self._log.recorder.evaluation(request, response, received_ns, time.time_ns())
+        return response
+
+    def on_evaluate_assembly(self, request: EvaluateAssembly.Request,
+                             response: EvaluateAssembly.Response) -> EvaluateAssembly.Response:
+        """Several components at once, each beside its value alone; refused: the reason."""
+        received_ns = time.time_ns()
+        settings = self._settings
+        try:
+            assembly = evaluate_assembly(settings.model, settings.psd,
+                                         assembly_request_to_specs(request, settings),
+                                         placements=settings.placements)
+        except RandvibError as exc:
+            response = response_from_error(str(exc), EvaluateAssembly)
+        else:
+            response = response_from_assembly(assembly, response)
+        self._log.recorder.evaluation(request, response, received_ns, time.time_ns(),
+                                      self._assembly_events)
         return response
 
     # --- life cycle -------------------------------------------------------------------------
