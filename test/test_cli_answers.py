@@ -255,8 +255,9 @@ def test_help_pages_describe_units_exit_codes_and_examples(capsys, name):
                 assert UNITS[option] in action.help, (name, option)
     assert all(len(line) <= 79 for line in description.splitlines() + page.split(
         '\nexamples:\n')[1].splitlines())                          # an 80-column terminal
-    # Every example parses as it is written.
-    for line in page.split('\nexamples:\n')[1].split('\n\n')[0].splitlines():
+    # Every example parses as it is written (a line ending in a backslash goes on below).
+    examples = page.split('\nexamples:\n')[1].split('\n\n')[0].replace('\\\n', ' ')
+    for line in examples.splitlines():
         argv = shlex.split(line)[1:]
         assert build_parser().parse_args(argv).command == name, line
 

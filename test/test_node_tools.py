@@ -249,8 +249,11 @@ def test_interface_show_and_list(capsys):
     status, out, _ = run(capsys, 'ros', 'interface', 'show', 'randvib_interfaces/action/Sweep')
     assert out.count('---') == 2 and '\tfloat64[] envelope_sigma_g' in out
     status, out, _ = run(capsys, 'ros', 'interface', 'list', 'randvib_interfaces')
-    assert out.split() == ['randvib_interfaces/action/Sweep', 'randvib_interfaces/msg/ModelInfo',
+    assert out.split() == ['randvib_interfaces/action/Sweep',
+                           'randvib_interfaces/msg/ComponentResult',
+                           'randvib_interfaces/msg/ModelInfo',
                            'randvib_interfaces/msg/SweepResult',
+                           'randvib_interfaces/srv/EvaluateAssembly',
                            'randvib_interfaces/srv/EvaluateComponent']
     status, _, err = run(capsys, 'ros', 'interface', 'show', 'randvib_interfaces/Nope')
     assert status == 2 and err.startswith('randvib: error: type must be an installed interface')

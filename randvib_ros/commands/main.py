@@ -210,8 +210,8 @@ def build_parser() -> argparse.ArgumentParser:
         'a floor).\n' + UNITS_NOTE),
         '  randvib evaluate --node 8 --direction x --fc 144.4 --mu 0.001\n'
         '  randvib evaluate --node 8 --fc 144.4 --mass 0.7 --test-spec 6 --plot spec.pdf\n'
-        '  randvib evaluate --component node=8,fc=144.4,mu=0.001 '
-        '--component node=11,fc=391.7,mass=0.7')
+        '  randvib evaluate --component node=8,fc=145,mu=0.01 \\\n'
+        '      --component node=7,fc=145,mu=0.01 --excitation x')
     _add_model_options(evaluate)
     _add_placement_options(evaluate, node_required=False)
     evaluate.add_argument('--fc', help='hard-mounted frequency f_c [Hz]')
