@@ -203,8 +203,9 @@ def build_parser() -> argparse.ArgumentParser:
         "peak over --duration, Miles' estimate, the RMS acceleration of the mount with and\n"
         'without the component, the RMS force in the connection and the coupled\n'
         'frequencies. Several --component options put several components on the\n'
-        'structure at once, each also evaluated alone. --test-spec derives a test specification enveloping the mount PSD\n'
-        'by the conventions of GEVS and NASA-STD-7001 (at most '
+        'structure at once, each also evaluated alone. --test-spec derives a test\n'
+        'specification enveloping the mount PSD by the conventions of GEVS and\n'
+        'NASA-STD-7001 (at most '
         f'{TEST_SPEC_MAX_BREAKPOINTS} breakpoints, slopes within\n'
         f'+/-{TEST_SPEC_MAX_SLOPE_DB_PER_OCTAVE:g} dB/oct, the minimum workmanship level as '
         'a floor).\n' + UNITS_NOTE),
@@ -217,7 +218,7 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument('--fc', help='hard-mounted frequency f_c [Hz]')
     _add_mass_options(evaluate, many=False, required=False)
     evaluate.add_argument('--component', action='append', default=[], metavar='SPEC',
-                          help="one of several components on the structure at once, "
+                          help='one of several components on the structure at once, '
                                f'{COMPONENT_FORM}; direction defaults to --direction; repeat '
                                'for each component, instead of --node, --fc and --mass or '
                                '--mu')

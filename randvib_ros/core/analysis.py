@@ -3,20 +3,20 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 import math
 import warnings
 
 import numpy as np
 
-from randvib_ros.core.assembly import AssemblySystem
+from randvib_ros.core.assembly import assembly_of
 from randvib_ros.core.coupled import bare_transfer
 from randvib_ros.core.damping import Damping
 from randvib_ros.core.errors import InputError, RandvibWarning, require, show
 from randvib_ros.core.estimates import expected_peak_factor, miles_rms
 from randvib_ros.core.methods import method_named
 from randvib_ros.core.methods.protocol import CoupledResponse
-from randvib_ros.core.modal import ModalModel, ModeSelection
+from randvib_ros.core.modal import ModalModel
 from randvib_ros.core.placement import (
     BareResponse,
     Placement,
@@ -189,12 +189,8 @@ def evaluate_assembly(model: ModalModel, psd: PsdSpec,
                       case, psd, grid, input_psd), grid, input_psd, user_grid, list(notes),
                       duration_s)
                   for (case, notes), (_, bare) in zip(checked, resolved))
-    cases = _shared_modes([case for case, _ in checked], model)
+    cases, system = assembly_of([case for case, _ in checked], model)
     first = cases[0].placement
-    system = AssemblySystem(first.structure_freq_hz,
-                            np.array([case.placement.mount_shapes for case in cases]),
-                            first.participation,
-                            np.array([case.placement.rigid_motion for case in cases]))
     response = method_named(first.method).assembly(
         system, first.damping, np.array([case.component_mass for case in cases]),
         np.array([case.fc_hz for case in cases]), psd, grid, input_psd)
@@ -215,46 +211,6 @@ def evaluate_assembly(model: ModalModel, psd: PsdSpec,
     for note in notes:
         warnings.warn(note, RandvibWarning, stacklevel=2)
     return AssemblyLoad(tuple(loads), alone, response.coupled_frequencies_hz, tuple(notes))
-
-
-def _shared_modes(cases: list[ComponentCase], model: ModalModel) -> list[ComponentCase]:
-    """
-    The cases on one set of kept modes, after checking what every component must share.
-
-    Components share the structure's excitation, damping and method; their mode selections
-    ('auto' differs with the component's axis) are joined.
-    """
-    first = cases[0].placement
-    for j, case in enumerate(cases[1:], start=2):
-        here = case.placement
-        for field, same in (('excitation', np.array_equal(here.excitation, first.excitation)),
-                            ('damping', here.damping == first.damping),
-                            ('method', here.method == first.method)):
-            if not same:
-                hint = (' (give it when components point along different directions)'
-                        if field == 'excitation' else '')
-                raise InputError(f'{field} must be the same for every component{hint}, got '
-                                 f'{_shown(first, field)} for component 1 and '
-                                 f'{_shown(here, field)} for component {j}')
-    keep = np.unique(np.concatenate([case.selection.indices for case in cases]))
-    if all(np.array_equal(case.selection.indices, keep) for case in cases):
-        return cases
-    selection = ModeSelection(keep, model.effective_mass[np.setdiff1d(
-        np.arange(model.mode_count), keep)].sum(axis=0))
-    inputs = first.excitation
-    return [replace(case, placement=replace(
-        case.placement, selection=selection, structure_freq_hz=model.frequencies_hz[keep],
-        mount_shapes=model.shapes[case.dof, keep],
-        participation=model.participation[keep] @ inputs.T)) for case in cases]
-
-
-def _shown(placement: Placement, field: str) -> str:
-    """A placement's excitation, damping or method as a user reads it."""
-    if field == 'excitation':
-        return show(np.round(placement.excitation, 6).tolist())
-    if field == 'damping':
-        return show(placement.damping.ratio.tolist())
-    return show(placement.method)
 
 
 def _bare_response(placement: Placement, psd: PsdSpec, grid: np.ndarray,

@@ -25,12 +25,15 @@ and PSDs are those of one component.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from randvib_ros.core.coupled import CoupledModes
-from randvib_ros.core.errors import InputError
+from randvib_ros.core.errors import InputError, show
+from randvib_ros.core.modal import ModalModel, ModeSelection
+from randvib_ros.core.placement import Placement
+from randvib_ros.core.requests import ComponentCase
 
 
 @dataclass(frozen=True)
@@ -94,3 +97,54 @@ class AssemblySystem:
                                                           (k,) + participation.shape),
                             mount_shapes=mount, delta_shapes=delta,
                             rigid_motion=self.rigid_motion)
+
+
+def assembly_of(cases: list[ComponentCase], model: ModalModel
+                ) -> tuple[list[ComponentCase], AssemblySystem]:
+    """
+    The cases on one set of kept modes, and their `AssemblySystem`.
+
+    Components share the structure's excitation, damping and method; their mode selections
+    ('auto' differs with the component's axis) are joined.
+    """
+    first = cases[0].placement
+    for j, case in enumerate(cases[1:], start=2):
+        here = case.placement
+        for field, same in (('excitation', np.array_equal(here.excitation, first.excitation)),
+                            ('damping', here.damping == first.damping),
+                            ('method', here.method == first.method)):
+            if not same:
+                hint = (' (give it when components point along different directions)'
+                        if field == 'excitation' else '')
+                raise InputError(f'{field} must be the same for every component{hint}, got '
+                                 f'{_shown(first, field)} for component 1 and '
+                                 f'{_shown(here, field)} for component {j}')
+    keep = np.unique(np.concatenate([case.selection.indices for case in cases]))
+    if not all(np.array_equal(case.selection.indices, keep) for case in cases):
+        cases = _on_modes(cases, keep, model)
+    first = cases[0].placement
+    return cases, AssemblySystem(first.structure_freq_hz,
+                                 np.array([case.placement.mount_shapes for case in cases]),
+                                 first.participation,
+                                 np.array([case.placement.rigid_motion for case in cases]))
+
+
+def _on_modes(cases: list[ComponentCase], keep: np.ndarray,
+              model: ModalModel) -> list[ComponentCase]:
+    """The cases with their placements on the modes `keep` (0-based, ascending)."""
+    selection = ModeSelection(keep, model.effective_mass[np.setdiff1d(
+        np.arange(model.mode_count), keep)].sum(axis=0))
+    inputs = cases[0].placement.excitation
+    return [replace(case, placement=replace(
+        case.placement, selection=selection, structure_freq_hz=model.frequencies_hz[keep],
+        mount_shapes=model.shapes[case.dof, keep],
+        participation=model.participation[keep] @ inputs.T)) for case in cases]
+
+
+def _shown(placement: Placement, field: str) -> str:
+    """A placement's excitation, damping or method as a user reads it."""
+    if field == 'excitation':
+        return show(np.round(placement.excitation, 6).tolist())
+    if field == 'damping':
+        return show(placement.damping.ratio.tolist())
+    return show(placement.method)

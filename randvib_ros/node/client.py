@@ -381,8 +381,10 @@ class RandvibClient:
     def evaluate_assembly(self, request: EvaluateAssembly.Request | None = None, **fields
                           ) -> EvaluateAssembly.Response:
         """
-        Several components at once: `request`, or one built from `fields` (one list per
-        per-component field, `node_id=[8, 7]`); answered and raising as `evaluate`.
+        Several components at once: `request`, or one built from `fields`.
+
+        `fields` give one list per per-component field (`node_id=[8, 7]`); answered and
+        raising as `evaluate`.
         """
         return self._call(self._assembly, request or EvaluateAssembly.Request(**fields))
 

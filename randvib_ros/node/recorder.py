@@ -10,9 +10,9 @@ over, as a chunk of its own, before the callback returns: so before the response
 the sweep result published.
 Each evaluate call becomes two `EvaluateComponent_Event` messages (REQUEST_RECEIVED with
 the request, RESPONSE_SENT with the response) with the same `sequence_number`, the node's
-count of calls since it started (an assembly call two `EvaluateAssembly_Event` messages on
-that service's event topic, counted on their own); rclpy hands a service callback no client identity, so
-`client_gid` is all zeros.
+count of calls since it started (an assembly call gives two `EvaluateAssembly_Event`
+messages on its service's event topic, counted on their own); rclpy hands a service
+callback no client identity, so `client_gid` is all zeros.
 
 A write fault (folder not writable, disk full) is logged once; recording then stops while
 the node keeps serving, and the file written so far stays readable.
@@ -173,8 +173,9 @@ class NodeRecorder:
     def evaluation(self, request, response, received_ns: int, sent_ns: int,
                    event_topic: str | None = None) -> None:
         """
-        Record one service call (request received at, response sent at [ns]), as events on
-        `event_topic` (default: the evaluate service's).
+        Record one service call (request received at, response sent at [ns]).
+
+        As events on `event_topic` (default: the evaluate service's).
         """
         topic = self.event_topic if event_topic is None else event_topic
         self._put(('evaluation', topic, request, response, received_ns, sent_ns,

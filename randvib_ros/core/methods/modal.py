@@ -113,8 +113,9 @@ class CoupledModalMethod:
     def assembly(self, system, damping, component_mass: np.ndarray, fc_hz: np.ndarray,
                  psd: PsdSpec, grid: np.ndarray, input_psd: np.ndarray) -> AssemblyResponse:
         """
-        k components at once (`Method.assembly`): the N + k coupled modes, each component's
-        transfers formed from them as for one component, integrated exactly.
+        Several components at once (`Method.assembly`), integrated exactly.
+
+        The N + k coupled modes give each component's transfers as for one component.
         """
         coupled = system.solve(component_mass, fc_hz)
         if psd.is_flat:

@@ -107,6 +107,8 @@ class Method(Protocol):
     def assembly(self, system, damping, component_mass: np.ndarray, fc_hz: np.ndarray,
                  psd: PsdSpec, grid: np.ndarray, input_psd: np.ndarray) -> AssemblyResponse:
         """
-        k components at once on a `randvib_ros.core.assembly.AssemblySystem`, masses (k,)
-        [kg] and f_c (k,) [Hz], under `damping` (a `randvib_ros.core.damping.Damping`).
+        Several components at once: masses (k,) [kg] and f_c (k,) [Hz].
+
+        `system` is a `randvib_ros.core.assembly.AssemblySystem`, `damping` a
+        `randvib_ros.core.damping.Damping`.
         """

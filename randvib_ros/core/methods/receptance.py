@@ -66,8 +66,9 @@ class ReceptanceMethod:
     def assembly(self, system, damping, component_mass: np.ndarray, fc_hz: np.ndarray,
                  psd: PsdSpec, grid: np.ndarray, input_psd: np.ndarray) -> AssemblyResponse:
         """
-        k components at once (`Method.assembly`): the mounts' receptance matrix coupled to
-        every component at each frequency, integrated on the quadrature grid.
+        Several components at once (`Method.assembly`), on the quadrature grid.
+
+        The mounts' receptance matrix is coupled to every component at each frequency.
         """
         structure = (system.structure_freq_hz, system.mount_shapes, system.participation,
                      system.rigid_motion)
