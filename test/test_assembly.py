@@ -173,3 +173,20 @@ def test_auto_modes_join_every_components_choice(truss, paper_psd):
     chosen = [set(load.modes_used) for load in got.alone]
     assert set(got.components[0].modes_used) == chosen[0] | chosen[1]
     assert len(got.coupled_frequencies_hz) == len(chosen[0] | chosen[1]) + 2
+
+
+def test_sweep_beside_companions_equals_the_assembly_point_by_point(truss, paper_psd):
+    from randvib_ros.core.sweep import sweep_component
+
+    fc, mu = np.array([100.0, 145.0, 200.0]), [0.01, 0.03]
+    companions = mounted([(7, 0, 145.0, 0.01), (11, 1, 91.9, 0.02)], excitation='x')
+    swept = PlacementSpec(8, 'x', excitation='x')
+    grid = sweep_component(truss, paper_psd, swept, fc_hz=fc, mu=mu, companions=companions)
+    for i, ratio in enumerate(mu):
+        for k, f in enumerate(fc):
+            assembly = evaluate_assembly(truss, paper_psd,
+                                         [(swept, ComponentSpec(f, mu=ratio)), *companions])
+            assert grid.sigma[i, k] == pytest.approx(assembly.components[0].sigma, rel=1e-12)
+    assert np.all(grid.envelope_sigma >= grid.sigma.max(axis=1))
+    alone = sweep_component(truss, paper_psd, swept, fc_hz=fc, mu=mu)
+    assert not np.allclose(alone.sigma, grid.sigma, rtol=1e-3)      # the companions matter

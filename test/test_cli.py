@@ -180,7 +180,7 @@ def test_sweep_masses_in_kg():
     (['sweep', '--node', '8', '--fc', '1:2:x', '--mu', '0.01'],
      "randvib: error: fc must be numbers 'a,b,c' or 'START:STOP:N', got '1:2:x'"),
     (['evaluate', '--node', '8', '--fc', '100'],
-     'randvib evaluate: error: one of the arguments --mass --mu is required'),
+     'randvib: error: mass or mu must be given (or components by --component), got None'),
     (['evaluate', '--node', '1', '--fc', '100', '--mu', '0.01'],
      'randvib: error: node_id must be a free node of the model (2-13), got 1'),
     (['evaluate', '--node', '8', '--direction', 'z', '--fc', '100', '--mu', '0.01'],

@@ -85,3 +85,40 @@ def test_refusals_are_one_line_with_exit_2(args, message):
     assert result.returncode == 2
     assert result.stderr.count('\n') == 1 and message in result.stderr, result.stderr
     assert 'Traceback' not in result.stderr
+
+
+def run_sweep(*args):
+    return subprocess.run([*RANDVIB, 'sweep', *args], capture_output=True, text=True,
+                          timeout=120)
+
+
+def test_sweep_varies_one_component_while_the_others_stay(truss, paper_psd):
+    from randvib_ros.core.sweep import sweep_component
+
+    result = run_sweep('--component', 'node=8', '--component', 'node=7,fc=145,mu=0.01',
+                       '--vary', '1', '--fc', '100,145,200', '--mu', '0.001,0.01', '--json')
+    assert result.returncode == 0, result.stderr
+    data = json.loads(result.stdout)
+    expected = sweep_component(truss, paper_psd, PlacementSpec(8, 'x'), fc_hz=[100, 145, 200],
+                               mu=[0.001, 0.01], companions=[
+                                   (PlacementSpec(7, 'x'), ComponentSpec(145.0, mu=0.01))])
+    np.testing.assert_allclose(data['envelope_sigma_g'], accel_to_g(expected.envelope_sigma),
+                               rtol=1e-12)
+    assert data['inputs']['companions'] == [{'node_id': 7, 'direction': 'x', 'fc_hz': 145.0,
+                                             'mu': 0.01}]
+    text = run_sweep('--component', 'node=8', '--component', 'node=7,fc=145,mu=0.01',
+                     '--vary', '1', '--fc', '100,145,200', '--mu', '0.01').stdout
+    assert 'attached   node 7 x, mu 0.01, f_c 145 Hz (stays while the sweep runs)' in text
+
+
+@pytest.mark.parametrize('args, message', [
+    (['--component', 'node=8', '--fc', '100', '--mu', '0.01'],
+     'vary must name the swept --component, 1 to 1, got None'),
+    (['--component', 'node=8', '--component', 'node=7', '--vary', '1', '--fc', '100', '--mu',
+      '0.01'], "component must be 'node=N,direction=D,fc=F,mu=M'"),
+    (['--fc', '100', '--mu', '0.01', '--vary', '1'], 'node must be given'),
+])
+def test_sweep_refusals(args, message):
+    result = run_sweep(*args)
+    assert result.returncode == 2 and message in result.stderr, result.stderr
+    assert result.stderr.count('\n') == 1

@@ -237,14 +237,24 @@ def build_parser() -> argparse.ArgumentParser:
     sweep = _command(sub, 'sweep', 'sigma over a grid of f_c x mu, and its envelope', (
         'sigma of the component over a grid of hard-mounted frequencies f_c and masses,\n'
         'and for each mass its envelope: the largest sigma over f_c, located to 0.1 % in\n'
-        "f_c between the grid points (the paper's Figs. 4-9 with --plot).\n" + UNITS_NOTE),
+        "f_c between the grid points (the paper's Figs. 4-9 with --plot). With --component\n"
+        'options and --vary N, component N is swept while the others stay attached.\n'
+        + UNITS_NOTE),
         '  randvib sweep --node 8 --fc 20:500:200 --mu 0.001,0.01,0.1\n'
-        '  randvib sweep --node 11 --direction y --fc 50,91.9,150 --mass 0.7 --json')
+        '  randvib sweep --node 11 --direction y --fc 50,91.9,150 --mass 0.7 --json\n'
+        '  randvib sweep --component node=8 --component node=7,fc=145,mu=0.01 \\\n'
+        '      --vary 1 --fc 20:500:100 --mu 0.01')
     _add_model_options(sweep)
-    _add_placement_options(sweep)
+    _add_placement_options(sweep, node_required=False)
     sweep.add_argument('--fc', required=True, help="hard-mounted frequencies [Hz]: 'a,b,c' or "
                        "'START:STOP:N' (N values log-spaced)")
     _add_mass_options(sweep, many=True)
+    sweep.add_argument('--component', action='append', default=[], metavar='SPEC',
+                       help=f'a component on the structure, {COMPONENT_FORM}; repeat for '
+                            'each, instead of --node, with --vary')
+    sweep.add_argument('--vary', type=int, metavar='N',
+                       help='the --component (1-based) swept over --fc and --mu or --mass; '
+                            'its own fc= and mu= or mass= may be left out')
     _add_quiet(sweep)
     sweep.set_defaults(func=run_sweep)
 
@@ -487,12 +497,36 @@ def run_assembly(args) -> int:
     return 0
 
 
-def parse_component(text: str, args) -> tuple[PlacementSpec, ComponentSpec]:
-    """One --component: its placement (the command's options for the rest) and component."""
+def _swept_and_companions(args) -> tuple[PlacementSpec, list]:
+    """The swept placement and the companions of `sweep` (--node, or --component and --vary)."""
+    if not args.component:
+        require(args.node is not None, 'node', 'be given (or components by --component)',
+                None)
+        require(args.vary is None, 'vary', 'come with --component options', args.vary)
+        return _placement(args), []
+    require(args.node is None, 'node',
+            'not be given with --component (each component gives its own)', args.node)
+    require(args.vary is not None and 1 <= args.vary <= len(args.component), 'vary',
+            f'name the swept --component, 1 to {len(args.component)}', args.vary)
+    mounted = [parse_component(text, args, sized=(j != args.vary))
+               for j, text in enumerate(args.component, start=1)]
+    swept = mounted.pop(args.vary - 1)[0]
+    return swept, mounted
+
+
+def parse_component(text: str, args, sized: bool = True) -> tuple[PlacementSpec,
+                                                                   ComponentSpec | None]:
+    """
+    One --component: its placement (the command's options for the rest) and component.
+
+    `sized` False (a swept component): fc= and mu= or mass= may be left out, and the
+    component is None.
+    """
     fields = [item.partition('=') for item in text.split(',') if item.strip()]
     keys = {key.strip().lower(): value.strip() for key, sign, value in fields if sign}
+    sizes = {'fc', 'mu', 'mass'} & set(keys)
     require(len(keys) == len(fields) and set(keys) <= {'node', 'direction', 'fc', 'mu', 'mass'}
-            and {'node', 'fc'} <= set(keys) and len({'mu', 'mass'} & set(keys)) == 1,
+            and 'node' in keys and (('fc' in keys and len(sizes) == 2) or not (sized or sizes)),
             'component', f'be {COMPONENT_FORM}', text)
     try:
         node = int(keys['node'])
@@ -502,10 +536,12 @@ def parse_component(text: str, args) -> tuple[PlacementSpec, ComponentSpec]:
     direction = keys.get('direction', args.direction)
     require(direction in DIRECTIONS, 'component direction',
             f'be one of {", ".join(DIRECTIONS)}', direction)
+    placement = _placement(args, node_id=node, direction=direction)
+    if not sizes:
+        return placement, None
     mass = ({'component_mass': _one(keys['mass'], 'component mass')} if 'mass' in keys
             else {'mu': _one(keys['mu'], 'component mu')})
-    return (_placement(args, node_id=node, direction=direction),
-            ComponentSpec(fc_hz=_one(keys['fc'], 'component fc'), **mass))
+    return placement, ComponentSpec(fc_hz=_one(keys['fc'], 'component fc'), **mass)
 
 
 def parse_spec_floor(text: str):
@@ -525,17 +561,23 @@ def parse_spec_floor(text: str):
 
 
 def run_sweep(args) -> int:
-    """Sweep f_c x mu and print sigma and the envelope."""
+    """Sweep f_c x mu and print sigma and the envelope (beside companions, with --vary)."""
+    swept, companions = _swept_and_companions(args)
     model, psd = _model_and_psd(args)
     fc = parse_float_list(args.fc, 'fc')
     notes: list[str] = []
     with _warnings_to(notes), ProgressBar('sweep', quiet=args.quiet) as bar:
-        grid = sweep_component(model, psd, _placement(args), fc_hz=fc, progress=bar,
-                               **_many_masses(args))
-    placement = resolve_placement(model, psd, _placement(args))
+        grid = sweep_component(model, psd, swept, fc_hz=fc, progress=bar,
+                               companions=companions, **_many_masses(args))
+    placement = resolve_placement(model, psd, swept)
     inputs = _inputs(args, model, psd, placement, component={
         **_masses_of(grid.component_mass, grid.mu),
         'fc_hz': {'count': len(fc), 'min': float(fc.min()), 'max': float(fc.max())}})
+    if companions:
+        inputs['companions'] = [
+            {'node_id': spec.node_id, 'direction': spec.direction, 'fc_hz': component.fc_hz,
+             **({'component_mass_kg': component.component_mass} if component.component_mass
+                else {'mu': component.mu})} for spec, component in companions]
     data = {'inputs': inputs, **sweep_to_dict(grid), 'warnings': notes}
     if _emit(args, data, lambda plots: plots.plot_sweep(grid, path=args.plot, inputs=inputs)):
         return 0

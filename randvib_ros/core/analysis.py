@@ -9,7 +9,7 @@ import warnings
 
 import numpy as np
 
-from randvib_ros.core.assembly import assembly_of
+from randvib_ros.core.assembly import MAX_ASSEMBLY_COMPONENTS, assembly_of
 from randvib_ros.core.coupled import bare_transfer
 from randvib_ros.core.damping import Damping
 from randvib_ros.core.errors import InputError, RandvibWarning, require, show
@@ -112,10 +112,6 @@ class ComponentLoad:
     def modes_used(self) -> list[int]:
         """1-based structure modes kept."""
         return self.case.selection.numbers
-
-
-MAX_ASSEMBLY_COMPONENTS = 64
-"""Most components one assembly may carry [-]: each adds a coupled mode and a solve."""
 
 
 @dataclass(frozen=True)

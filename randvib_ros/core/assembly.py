@@ -35,6 +35,9 @@ from randvib_ros.core.modal import ModalModel, ModeSelection
 from randvib_ros.core.placement import Placement
 from randvib_ros.core.requests import ComponentCase
 
+MAX_ASSEMBLY_COMPONENTS = 64
+"""Most components one assembly may carry [-]: each adds a coupled mode and a solve."""
+
 
 @dataclass(frozen=True)
 class AssemblySystem:
@@ -97,6 +100,41 @@ class AssemblySystem:
                                                           (k,) + participation.shape),
                             mount_shapes=mount, delta_shapes=delta,
                             rigid_motion=self.rigid_motion)
+
+
+@dataclass(frozen=True)
+class Companions:
+    """
+    Components that stay on the structure while another one is varied (a sweep's).
+
+    Attributes
+    ----------
+    system : AssemblySystem
+        The structure at every mount, the varied component's first.
+    component_mass : (k-1,) float
+        The others' masses [kg], in the order of `system`'s mounts after the first.
+    fc_hz : (k-1,) float
+        Their hard-mounted frequencies [Hz].
+
+    """
+
+    system: AssemblySystem
+    component_mass: np.ndarray
+    fc_hz: np.ndarray
+
+    def mean_squares(self, method, damping, psd, component_mass, fc_hz) -> np.ndarray:
+        """
+        The varied component's mean squares [(m/s^2)^2], the others attached.
+
+        At each of its masses (P,) [kg] and f_c (P,) [Hz], by `method`'s `assembly` under
+        `damping`.
+        """
+        grid = np.array(psd.band_hz, float)
+        input_psd = psd(grid)
+        return np.array([method.assembly(self.system, damping, np.r_[mass, self.component_mass],
+                                         np.r_[fc, self.fc_hz], psd, grid,
+                                         input_psd).mean_square[0]
+                         for mass, fc in zip(component_mass, fc_hz)])
 
 
 def assembly_of(cases: list[ComponentCase], model: ModalModel

@@ -20,15 +20,22 @@ import warnings
 
 import numpy as np
 
+from randvib_ros.core.assembly import MAX_ASSEMBLY_COMPONENTS, Companions, assembly_of
 from randvib_ros.core.coupled import bare_transfer
 from randvib_ros.core.damping import quality_factor
 from randvib_ros.core.errors import InputError, RandvibError, RandvibWarning, require
 from randvib_ros.core.estimates import miles_rms
 from randvib_ros.core.methods import method_named
+from randvib_ros.core.methods.protocol import BatchMeanSquares
 from randvib_ros.core.modal import ModalModel
 from randvib_ros.core.placement import Placement, PlacementSpec, resolve_placement
 from randvib_ros.core.psd import PsdSpec
-from randvib_ros.core.requests import validate_components
+from randvib_ros.core.requests import (
+    ComponentCase,
+    ComponentSpec,
+    component_case,
+    validate_components,
+)
 
 CHUNK_BYTES = 64 << 20
 """Working memory the chunks of points in flight may use together [bytes]."""
@@ -48,6 +55,10 @@ ENVELOPE_FC_RTOL = 1e-3
 
 ENVELOPE_CANDIDATES = 3
 """Local maxima of the grid refined per mass, largest first [-]."""
+
+COMPANION_BYTES_PER_POINT = 1 << 10
+"""Working memory of a point swept beside companions [bytes]: its own coupled solve, done
+one point at a time."""
 
 Progress = Callable[[int, int], bool]
 
@@ -97,7 +108,8 @@ class SweepGrid:
 
 
 def component_mean_squares(placement: Placement, psd: PsdSpec, component_mass, fc_hz,
-                           progress: Progress | None = None) -> np.ndarray:
+                           progress: Progress | None = None,
+                           companions: Companions | None = None) -> np.ndarray:
     """
     Mean squares of the component's absolute acceleration [(m/s^2)^2] for many components.
 
@@ -112,6 +124,8 @@ def component_mean_squares(placement: Placement, psd: PsdSpec, component_mass, f
         mu -> 0 limit (the component does not load the structure).
     progress : callable(done, total) -> bool, optional
         Called after each chunk; returning False raises `SweepCancelled`.
+    companions : Companions, optional
+        Components that stay attached meanwhile (positive masses only, then).
 
     Returns
     -------
@@ -121,7 +135,13 @@ def component_mean_squares(placement: Placement, psd: PsdSpec, component_mass, f
     mass = np.atleast_1d(np.asarray(component_mass, float))
     fc = np.atleast_1d(np.asarray(fc_hz, float))
     out = np.empty(len(mass))
-    batch = method_named(placement.method).mean_squares(placement, psd, mass, fc)
+    method = method_named(placement.method)
+    if companions is None:
+        batch = method.mean_squares(placement, psd, mass, fc)
+    else:
+        batch = BatchMeanSquares(
+            lambda m, f: companions.mean_squares(method, placement.damping, psd, m, f),
+            COMPANION_BYTES_PER_POINT)
     per_point = batch.bytes_per_point
     workers = max(1, min(WORKERS, len(mass) // MIN_POINTS_PER_WORKER))
     chunk = max(1, min(CHUNK_BYTES // (per_point * workers), -(-len(mass) // workers)))
@@ -176,10 +196,12 @@ def miles_sigmas(placement: Placement, psd: PsdSpec, fc_hz) -> np.ndarray:
     return np.array([miles_rms(f, s, qf) for f, s, qf in zip(fc, s_yc, q)])
 
 
-def sigma_function(placement: Placement, psd: PsdSpec) -> Callable:
+def sigma_function(placement: Placement, psd: PsdSpec,
+                   companions: Companions | None = None) -> Callable:
     """sigma(component_mass [kg], fc_hz [Hz]) -> [m/s^2] for arrays of points, batched."""
     def sigma(component_mass, fc_hz):
-        return np.sqrt(component_mean_squares(placement, psd, component_mass, fc_hz))
+        return np.sqrt(component_mean_squares(placement, psd, component_mass, fc_hz,
+                                              companions=companions))
     return sigma
 
 
@@ -268,7 +290,9 @@ def sweep_component(model: ModalModel, psd: PsdSpec, placement: PlacementSpec, *
                     fc_hz: Sequence[float], mu: Sequence[float] | None = None,
                     component_mass: Sequence[float] | None = None,
                     progress: Progress | None = None, max_points: int | None = None,
-                    max_memory_bytes: int | None = None) -> SweepGrid:
+                    max_memory_bytes: int | None = None,
+                    companions: Sequence[tuple[PlacementSpec, ComponentSpec]] = ()
+                    ) -> SweepGrid:
     """
     Evaluate every (f_c, mu) pair of a grid, and each mass's envelope over f_c.
 
@@ -288,6 +312,9 @@ def sweep_component(model: ModalModel, psd: PsdSpec, placement: PlacementSpec, *
     max_memory_bytes : int, optional
         Most working memory a sweep may need (`sweep_memory_bytes`) [bytes]; a grid that
         needs more is refused the same way.
+    companions : sequence of (PlacementSpec, ComponentSpec)
+        Components that stay on the structure while this one is swept (an assembly, as
+        `randvib_ros.core.analysis.evaluate_assembly` takes it, the swept one first).
 
     """
     check_sweep_size(np.size(fc_hz), np.size(mu if mu is not None else component_mass),
@@ -300,20 +327,47 @@ def sweep_component(model: ModalModel, psd: PsdSpec, placement: PlacementSpec, *
         model, psd, fc_hz=np.atleast_1d(np.asarray(fc_hz, float)),
         component_mass=None if component_mass is None else np.atleast_1d(component_mass),
         mu=None if mu is None else np.atleast_1d(mu))
+    others = None
+    if companions:
+        resolved, others, companion_notes = _with_companions(model, psd, resolved, companions,
+                                                             masses[0], fc[0])
+        notes = notes + companion_notes
     _warn(notes)
     order = np.argsort(fc)
     grid_mass = np.repeat(masses, len(fc))
     grid_fc = np.tile(fc, len(masses))
-    sigma = np.sqrt(component_mean_squares(resolved, psd, grid_mass, grid_fc, progress))
+    sigma = np.sqrt(component_mean_squares(resolved, psd, grid_mass, grid_fc, progress,
+                                           others))
     sigma = sigma.reshape(len(masses), len(fc))
-    envelope, envelope_fc = refine_maxima(sigma_function(resolved, psd), masses, fc[order],
-                                          sigma[:, order])
+    envelope, envelope_fc = refine_maxima(sigma_function(resolved, psd, others), masses,
+                                          fc[order], sigma[:, order])
     miles = np.broadcast_to(miles_sigmas(resolved, psd, fc), sigma.shape).copy()
     _require_finite(fc, ratios, sigma=sigma, miles_sigma=miles, envelope_sigma=envelope[:, None],
                     envelope_fc_hz=envelope_fc[:, None])
     return SweepGrid(fc_hz=fc, mu=ratios, component_mass=masses, sigma=sigma,
                      miles_sigma=miles, envelope_sigma=envelope, envelope_fc_hz=envelope_fc,
                      modes_used=resolved.selection.numbers, method=resolved.method)
+
+
+def _with_companions(model: ModalModel, psd: PsdSpec, swept: Placement,
+                     companions: Sequence[tuple[PlacementSpec, ComponentSpec]],
+                     mass: float, fc: float) -> tuple[Placement, Companions, list[str]]:
+    """
+    The swept placement on the assembly's modes, the companions, and their warnings.
+
+    `mass` [kg] and `fc` [Hz] stand for the swept component while the assembly is checked.
+    """
+    require(len(companions) < MAX_ASSEMBLY_COMPONENTS, 'companions',
+            f'number at most {MAX_ASSEMBLY_COMPONENTS - 1}', len(companions))
+    checked = [component_case(model, psd, resolve_placement(model, psd, placement), component)
+               for placement, component in companions]
+    cases, system = assembly_of([ComponentCase(swept, float(mass), float(mass) /
+                                               model.total_mass, float(fc))]
+                                + [case for case, _ in checked], model)
+    notes = [note for _, case_notes in checked for note in case_notes]
+    return cases[0].placement, Companions(
+        system, np.array([case.component_mass for case in cases[1:]]),
+        np.array([case.fc_hz for case in cases[1:]])), notes
 
 
 def _require_finite(fc: np.ndarray, mu: np.ndarray, **results: np.ndarray) -> None:

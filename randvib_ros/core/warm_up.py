@@ -6,7 +6,7 @@ import warnings
 
 import numpy as np
 
-from randvib_ros.core.analysis import evaluate_component
+from randvib_ros.core.analysis import evaluate_assembly, evaluate_component
 from randvib_ros.core.errors import RandvibWarning
 from randvib_ros.core.extraction import extract_modes
 from randvib_ros.core.placement import PlacementCache, PlacementSpec
@@ -20,11 +20,11 @@ def warm_up() -> None:
     """
     Compile, or load from numba's on-disk cache, every kernel evaluations and sweeps run.
 
-    Evaluations and sweeps of the paper truss on a flat and a sloped PSD, by 'modal' and
-    'paper', take each compiled path with the argument types of a real request. The node
-    calls it at start-up so that its first request is answered at full speed; `make setup`
-    calls it after installing, since compiling everything takes tens of seconds, once per
-    installation, and loading it from the cache about half a second.
+    Evaluations, assemblies and sweeps of the paper truss on a flat and a sloped PSD, by
+    'modal' and 'paper', take each compiled path with the argument types of a real request.
+    The node calls it at start-up so that its first request is answered at full speed;
+    `make setup` calls it after installing, since compiling everything takes tens of
+    seconds, once per installation, and loading it from the cache about half a second.
     """
     model = extract_modes(assemble_truss(paper_truss()), source='warm-up').model
     flat = PsdSpec(np.array([1.0, 500.0]), np.ones(2))
@@ -38,3 +38,7 @@ def warm_up() -> None:
                 evaluate_component(model, psd, placement, ComponentSpec(fc_hz=100.0, mu=1e-3),
                                    placements=placements)
                 sweep_component(model, psd, placement, fc_hz=[50.0, 100.0], mu=[1e-3])
+                evaluate_assembly(model, psd, [
+                    (placement, ComponentSpec(fc_hz=100.0, mu=1e-3)),
+                    (PlacementSpec(node_id=7, direction='x', method=method),
+                     ComponentSpec(fc_hz=150.0, mu=1e-3))], placements=placements)

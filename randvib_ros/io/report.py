@@ -111,6 +111,11 @@ def inputs_text(inputs: dict) -> list[str]:
     lines.append(('placement', f'{where}, excitation {inputs["excitation"]}'))
     if 'component' in inputs:
         lines.append(('component', component_text(inputs['component'])))
+    for other in inputs.get('companions', []):
+        size = (f'm_c {other["component_mass_kg"]:.4g} kg' if 'component_mass_kg' in other
+                else f'mu {other["mu"]:.4g}')
+        lines.append(('attached', f'node {other["node_id"]} {other["direction"]}, {size}, '
+                                  f'f_c {other["fc_hz"]:g} Hz (stays while the sweep runs)'))
     if 'fc_range_hz' in inputs:
         (lo, hi), band = inputs['fc_range_hz'], psd['band_hz']
         lines.append(('f_c range', f'{lo:g}-{hi:g} Hz'

@@ -18,7 +18,8 @@ from randvib_interfaces.action import Sweep
 from randvib_interfaces.msg import ComponentResult, ModelInfo, SweepResult
 from randvib_interfaces.srv import EvaluateAssembly, EvaluateComponent
 
-from randvib_ros.core.analysis import MAX_ASSEMBLY_COMPONENTS, AssemblyLoad, ComponentLoad
+from randvib_ros.core.analysis import AssemblyLoad, ComponentLoad
+from randvib_ros.core.assembly import MAX_ASSEMBLY_COMPONENTS
 from randvib_ros.core.errors import InputError, require
 from randvib_ros.core.modal import MAX_MODE_SPEC_CHARS, ModalModel
 from randvib_ros.core.placement import PlacementSpec
