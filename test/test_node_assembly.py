@@ -24,6 +24,9 @@ TWO = dict(node_id=[8, 11], direction=['x', 'y'], hard_mounted_frequency=[145.0,
 REFUSED = dict(node_id=[8, 7], direction=['x', 'x'], hard_mounted_frequency=[145.0],
                mass_ratio=[0.01, 0.01])
 EVENTS = '/asm/randvib/evaluate_assembly/_service_event'
+SWEEP = dict(node_id=8, direction='x', fc_hz=[100.0, 145.0, 200.0], mu=[0.001, 0.01],
+             companion_node_id=[7], companion_direction=['x'], companion_fc_hz=[145.0],
+             companion_mu=[0.01])
 
 
 @pytest.fixture(scope='module')
@@ -37,10 +40,12 @@ def served(tmp_path_factory):
         try:
             client.wait_ready()
             answers = [client.call_assembly(**fields) for fields in (TWO, REFUSED)]
+            handle = client.send_goal(**SWEEP)
+            sweep = client.wait(handle.get_result_async()).result
         finally:
             client.close()
     assert process.stop(signal.SIGINT) == 0, process.output()
-    return dict(log=log, answers=answers)
+    return dict(log=log, answers=answers, sweep=sweep)
 
 
 def test_service_gives_the_cores_numbers_component_by_component(served, truss, paper_psd):
@@ -68,6 +73,19 @@ def test_refusal_names_the_field_rule_and_value(served):
                                '(2, as node_id), got 1')
 
 
+def test_sweep_goal_carries_companions_that_stay_attached(served, truss, paper_psd):
+    from randvib_ros.core.sweep import sweep_component
+
+    assert served['sweep'].success, served['sweep'].message
+    result = served['sweep'].result
+    expected = sweep_component(truss, paper_psd, PlacementSpec(8, 'x'), fc_hz=SWEEP['fc_hz'],
+                               mu=SWEEP['mu'], companions=[
+                                   (PlacementSpec(7, 'x'), ComponentSpec(145.0, mu=0.01))])
+    np.testing.assert_array_equal(result.sigma_g, accel_to_g(expected.sigma).ravel())
+    np.testing.assert_array_equal(result.envelope_sigma_g, accel_to_g(expected.envelope_sigma))
+    assert list(result.companion_node_id) == [7] and list(result.companion_mu) == [0.01]
+
+
 def test_the_log_holds_both_calls_and_decodes_with_its_own_schema(served):
     with open(served['log'], 'rb') as handle:
         reader = make_reader(handle, decoder_factories=[decoder_factory()])
@@ -82,7 +100,7 @@ def test_the_log_holds_both_calls_and_decodes_with_its_own_schema(served):
 def test_verify_recomputes_the_assembly_calls_and_catches_a_change(served, tmp_path, capsys):
     assert randvib(['bag', 'verify', '--json', '--tolerance', '0', str(served['log'])]) == 0
     report = json.loads(capsys.readouterr().out)
-    assert report['requests'] == 2 and report['largest'] == 0
+    assert report['requests'] == 2 and report['sweeps'] == 1 and report['largest'] == 0
     assert 'components.sigma_g' in report['evaluate']
     tampered = tmp_path / 'tampered.mcap'
     source = LogReader(served['log'])

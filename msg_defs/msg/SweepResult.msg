@@ -13,3 +13,10 @@ float64[] sigma_g               # [g] row-major n_mu x n_fc
 float64[] miles_sigma_g         # [g] row-major n_mu x n_fc
 float64[] envelope_sigma_g      # [g] per mu: maximum of sigma over f_c
 float64[] envelope_fc_hz        # [Hz] per mu: f_c where the maximum lies
+# Companions: components that stay attached while the sweep ran, one value each in the
+# same order (empty: none), as the goal gave them.
+int32[] companion_node_id             # structure node of each companion
+string[] companion_direction          # each companion's direction: x, y or z
+float64[] companion_fc_hz             # [Hz] each companion's hard-mounted frequency
+float64[] companion_mu                # [-] each companion's mass ratio
+float64[] companion_component_mass    # [kg] each companion's mass

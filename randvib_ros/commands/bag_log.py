@@ -403,14 +403,20 @@ def compared_fields(recomputed, logged) -> tuple[list[str], list[str]]:
 def _verify_sweep(report: VerifyReport, settings, logged, stamp_ns: int) -> None:
     from randvib_interfaces.action import Sweep
 
-    from randvib_ros.messages.convert import goal_to_sweep, sweep_result_from_grid
+    from randvib_ros.messages.convert import (
+        COMPANION_ARRAYS,
+        goal_to_sweep,
+        sweep_result_from_grid,
+    )
 
     goal = Sweep.Goal(
         node_id=logged.node_id, direction=logged.direction,
         excitation_direction=logged.excitation_direction,
         fc_hz=[float(v) for v in logged.fc_hz], mu=[float(v) for v in logged.mu],
         damping_ratio=float(logged.damping_ratio),
-        modes=','.join(str(int(m)) for m in logged.modes_used), method=logged.method)
+        modes=','.join(str(int(m)) for m in logged.modes_used), method=logged.method,
+        # A log recorded before sweeps had companions has none.
+        **{field: list(getattr(logged, field, [])) for field in COMPANION_ARRAYS})
     call = goal_to_sweep(goal, settings)
     call = dataclasses.replace(call, max_points=max(call.max_points,
                                                     len(logged.fc_hz) * len(logged.mu)))

@@ -10,6 +10,7 @@ works in SI. The service's texts name its own fields (`service_text`).
 from __future__ import annotations
 
 import array
+import dataclasses
 from dataclasses import dataclass
 import re
 
@@ -227,6 +228,8 @@ class SweepCall:
         Largest grid the node accepts [-].
     max_memory_bytes : int
         Most working memory a sweep may take [bytes].
+    companions : tuple of (PlacementSpec, ComponentSpec)
+        Components that stay attached meanwhile.
 
     """
 
@@ -235,13 +238,15 @@ class SweepCall:
     mu: np.ndarray
     max_points: int
     max_memory_bytes: int
+    companions: tuple = ()
 
     def run(self, model: ModalModel, psd: PsdSpec, progress: Progress | None = None
             ) -> SweepGrid:
         """`sweep_component` of this goal."""
         return sweep_component(model, psd, self.placement, fc_hz=self.fc_hz, mu=self.mu,
                                progress=progress, max_points=self.max_points,
-                               max_memory_bytes=self.max_memory_bytes)
+                               max_memory_bytes=self.max_memory_bytes,
+                               companions=self.companions)
 
 
 def goal_to_sweep(goal: Sweep.Goal, defaults: NodeSettings) -> SweepCall:
@@ -254,11 +259,40 @@ def goal_to_sweep(goal: Sweep.Goal, defaults: NodeSettings) -> SweepCall:
     check_request_text(goal)
     check_sweep_size(len(goal.fc_hz), len(goal.mu), defaults.max_sweep_points,
                      defaults.max_sweep_memory)
-    return SweepCall(placement=_placement(goal, defaults),
+    placement = _placement(goal, defaults)
+    return SweepCall(placement=placement,
                      fc_hz=np.asarray(goal.fc_hz, dtype=float),
                      mu=np.asarray(goal.mu, dtype=float),
                      max_points=defaults.max_sweep_points,
-                     max_memory_bytes=defaults.max_sweep_memory)
+                     max_memory_bytes=defaults.max_sweep_memory,
+                     companions=tuple(_companions(goal, placement)))
+
+
+COMPANION_ARRAYS = ('companion_node_id', 'companion_direction', 'companion_fc_hz',
+                    'companion_mu', 'companion_component_mass')
+"""A sweep goal's (and result's) per-companion fields, one value per companion."""
+
+
+def _companions(goal, swept: PlacementSpec) -> list[tuple[PlacementSpec, ComponentSpec]]:
+    """A goal's companions, on the swept placement's excitation, damping, modes, method."""
+    count = len(goal.companion_node_id)
+    require(count < MAX_ASSEMBLY_COMPONENTS, 'companion_node_id',
+            f'hold at most {MAX_ASSEMBLY_COMPONENTS - 1} companions', count)
+    for field in COMPANION_ARRAYS[1:]:
+        length = len(getattr(goal, field))
+        require(length == count or (length == 0 and field in ('companion_mu',
+                                                              'companion_component_mass')),
+                field, f'hold one value per companion ({count}, as companion_node_id)', length)
+    for direction in goal.companion_direction:
+        require(len(direction) <= MAX_REQUEST_WORD_CHARS, 'companion_direction',
+                f'be at most {MAX_REQUEST_WORD_CHARS} characters', f'{len(direction)} characters')
+    ratios = list(goal.companion_mu) or [0.0] * count
+    masses = list(goal.companion_component_mass) or [0.0] * count
+    return [(dataclasses.replace(swept, node_id=int(node), direction=direction),
+             ComponentSpec(fc_hz=float(fc), mu=float(ratio), component_mass=float(mass)))
+            for node, direction, fc, ratio, mass in zip(
+                goal.companion_node_id, goal.companion_direction, goal.companion_fc_hz, ratios,
+                masses)]
 
 
 def sweep_result_from_grid(grid: SweepGrid, goal: Sweep.Goal, call: SweepCall,
@@ -285,6 +319,8 @@ def sweep_result_from_grid(grid: SweepGrid, goal: Sweep.Goal, call: SweepCall,
         envelope_sigma_g=float_array(accel_to_g(grid.envelope_sigma)),
         envelope_fc_hz=float_array(grid.envelope_fc_hz),
     )
+    for field in COMPANION_ARRAYS:
+        setattr(result, field, list(getattr(goal, field)))
     if stamp is not None:
         result.stamp = stamp
     return result
