@@ -289,3 +289,17 @@ def test_evaluations_on_a_flat_psd_take_the_shortcut(truss, paper_psd, monkeypat
         evaluate(truss, paper_psd, method='receptance')
     with pytest.raises(AssertionError, match='the transfers were formed'):
         evaluate(truss, resolve_psd('gevs-qual'))                 # sloped segments
+
+
+def test_placement_cache_remembers_spellings_within_its_bound(truss, paper_psd):
+    from randvib_ros.core.placement import KEYS_PER_ENTRY, PlacementCache
+
+    cache = PlacementCache(truss, paper_psd, capacity=2)
+    first = cache.resolve(PlacementSpec(node_id=8, direction='x'))
+    spellings = [' x', 'x ', 'X', ' X ', '\tx'] + [' ' * n + 'x' for n in range(2, 20)]
+    for direction in spellings:
+        assert cache.resolve(PlacementSpec(node_id=8, direction=direction)) is first
+    assert len(cache._keys) <= KEYS_PER_ENTRY * cache.capacity
+    # A spec that cannot be hashed (modes as a list) is normalised each time, to the same key.
+    listed = cache.resolve(PlacementSpec(node_id=8, direction='x', modes=[1, 2, 3]))
+    assert cache.resolve(PlacementSpec(node_id=8, direction='x', modes='1-3')) is listed

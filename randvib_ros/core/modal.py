@@ -104,7 +104,7 @@ class ModalModel:
         """Total mass of the structure [kg], the reference of mass ratios and percentages."""
         return float(np.max(self.rigid_body_mass))
 
-    @property
+    @cached_property
     def axes(self) -> tuple[int, ...]:
         """Translation axes the model has (indices into ``DIRECTIONS``)."""
         return tuple(int(a) for a in np.flatnonzero(self.rigid_body_mass > 0))

@@ -25,6 +25,9 @@ from randvib_ros.core.modal import ModalModel, ModeSelection, mode_choice, selec
 from randvib_ros.core.psd import PsdSpec
 from randvib_ros.core.spectral import ModalTransfer, response_psd, spectral_moment
 
+KEYS_PER_ENTRY = 4
+"""Spellings of a placement `PlacementCache` remembers per entry it keeps [-]."""
+
 POINTS_PER_OCTAVE = 48
 """Density of the default output frequency grid [1/octave]."""
 
@@ -180,11 +183,12 @@ class PlacementCache:
         self.input_psd = _read_only(psd(self.freq_hz))
         """The base PSD on it [(m/s^2)^2/Hz]."""
         self._entries: OrderedDict = OrderedDict()
+        self._keys: OrderedDict = OrderedDict()        # spec as asked -> `placement_key`
         self._lock = threading.Lock()
 
     def resolve(self, spec: PlacementSpec) -> tuple[Placement, BareResponse]:
         """`resolve_placement` of `spec`, and the bare response there."""
-        key = placement_key(self.model, spec)
+        key = self._key(spec)
         with self._lock:
             entry = self._entries.get(key)
             if entry is not None:
@@ -200,6 +204,27 @@ class PlacementCache:
             while len(self._entries) > self.capacity:
                 self._entries.popitem(last=False)
         return entry
+
+    def _key(self, spec: PlacementSpec) -> tuple:
+        """
+        `placement_key` of `spec`, remembered for the spec as written.
+
+        Normalising a placement (parsing its excitation, damping and modes) costs about a
+        third of a cached evaluation; a server sees the same few specs again and again. A spec
+        with an unhashable field (a list of modes, a damping table) is normalised each time.
+        """
+        try:
+            with self._lock:
+                key = self._keys.get(spec)
+        except TypeError:
+            return placement_key(self.model, spec)
+        if key is None:
+            key = placement_key(self.model, spec)
+            with self._lock:
+                self._keys[spec] = key
+                while len(self._keys) > KEYS_PER_ENTRY * self.capacity:
+                    self._keys.popitem(last=False)
+        return key
 
 
 def placement_key(model: ModalModel, spec: PlacementSpec) -> tuple:
