@@ -254,21 +254,23 @@ def evaluate_component(model: ModalModel, psd: PsdSpec, placement: PlacementSpec
     ComponentLoad
 
     """
-    if placements is None:
+    keep = placements is not None
+    if not keep:
         placements = PlacementCache(model, psd, capacity=1)
     require(placements.model is model and placements.psd is psd, 'placements',
             'belong to the model and PSD evaluated', 'a cache of another model or PSD')
-    load = _evaluate_alone(placements, placement, component, freq_hz, duration_s)
+    load = _evaluate_alone(placements, placement, component, freq_hz, duration_s, keep)
     for note in load.warnings:
         warnings.warn(note, RandvibWarning, stacklevel=2)
     return load
 
 
 def _evaluate_alone(placements: PlacementCache, placement: PlacementSpec,
-                    component: ComponentSpec, freq_hz, duration_s: float) -> ComponentLoad:
+                    component: ComponentSpec, freq_hz, duration_s: float,
+                    keep: bool = True) -> ComponentLoad:
     """`evaluate_component` without emitting its warnings (they are in the result)."""
     model, psd = placements.model, placements.psd
-    resolved, bare = placements.resolve(placement)
+    resolved, bare = placements.resolve(placement, keep)
     case, notes = component_case(model, psd, resolved, component)
     grid, input_psd = _output_grid(placements, freq_hz)
     response = method_named(case.method).response(case, psd, grid, input_psd)

@@ -186,11 +186,16 @@ class PlacementCache:
         self._keys: OrderedDict = OrderedDict()        # spec as asked -> `placement_key`
         self._lock = threading.Lock()
 
-    def resolve(self, spec: PlacementSpec) -> tuple[Placement, BareResponse]:
-        """`resolve_placement` of `spec`, and the bare response there."""
-        key = self._key(spec)
+    def resolve(self, spec: PlacementSpec, keep: bool = True
+                ) -> tuple[Placement, BareResponse]:
+        """
+        `resolve_placement` of `spec`, and the bare response there.
+
+        `keep` False: resolved for one use, neither looked up nor kept (no key is formed).
+        """
+        key = self._key(spec) if keep else None
         with self._lock:
-            entry = self._entries.get(key)
+            entry = self._entries.get(key) if keep else None
             if entry is not None:
                 self._entries.move_to_end(key)
                 return entry
@@ -199,6 +204,8 @@ class PlacementCache:
         entry = (placement, BareResponse(bare, float(spectral_moment(bare, self.psd).sum()),
                                      _read_only(response_psd(bare, self.freq_hz,
                                                               self.input_psd))))
+        if not keep:
+            return entry
         with self._lock:
             self._entries[key] = entry
             while len(self._entries) > self.capacity:
