@@ -154,10 +154,8 @@ def evaluate_assembly(model: ModalModel, psd: PsdSpec,
 
     Parameters
     ----------
-    model : ModalModel
-        The structure's fixed-base modes.
-    psd : PsdSpec
-        Base acceleration PSD [(m/s^2)^2/Hz].
+    model, psd
+        The structure's modes and the base PSD [(m/s^2)^2/Hz], as for `evaluate_component`.
     mounted : sequence of (PlacementSpec, ComponentSpec)
         Each component where it sits, 1 to `MAX_ASSEMBLY_COMPONENTS` of them; all share one
         excitation, damping, mode selection and method (two may sit on one DOF). Modes

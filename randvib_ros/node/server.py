@@ -338,34 +338,33 @@ class RandvibNode(Node):
     def on_evaluate(self, request: EvaluateComponent.Request,
                     response: EvaluateComponent.Response) -> EvaluateComponent.Response:
         """One component: sigma [g], the PSDs [g^2/Hz]; a refused request gets the reason."""
-        received_ns = time.time_ns()
-        settings = self._settings
-        try:
-            load = evaluate_component(settings.model, settings.psd,
-                                      *request_to_specs(request, settings),
-                                      placements=settings.placements)
-        except RandvibError as exc:
-            response = response_from_error(str(exc))
-        else:
-            response = response_from_load(load, response)
-        self._log.recorder.evaluation(request, response, received_ns, time.time_ns())
-        return response
+        return self._answer(request, response, EvaluateComponent, lambda settings: (
+            response_from_load(evaluate_component(
+                settings.model, settings.psd, *request_to_specs(request, settings),
+                placements=settings.placements), response)))
 
     def on_evaluate_assembly(self, request: EvaluateAssembly.Request,
                              response: EvaluateAssembly.Response) -> EvaluateAssembly.Response:
         """Several components at once, each beside its value alone; refused: the reason."""
+        return self._answer(request, response, EvaluateAssembly, lambda settings: (
+            response_from_assembly(evaluate_assembly(
+                settings.model, settings.psd, assembly_request_to_specs(request, settings),
+                placements=settings.placements), response)), self._assembly_events)
+
+    def _answer(self, request, response, service, answer, event_topic: str | None = None):
+        """
+        `answer(settings)`, the response to `request` of `service`, or the refusal's.
+
+        The parameters in force are read once, at the start; the call is logged on
+        `event_topic` (default: the evaluate service's).
+        """
         received_ns = time.time_ns()
-        settings = self._settings
         try:
-            assembly = evaluate_assembly(settings.model, settings.psd,
-                                         assembly_request_to_specs(request, settings),
-                                         placements=settings.placements)
+            response = answer(self._settings)
         except RandvibError as exc:
-            response = response_from_error(str(exc), EvaluateAssembly)
-        else:
-            response = response_from_assembly(assembly, response)
+            response = response_from_error(str(exc), service)
         self._log.recorder.evaluation(request, response, received_ns, time.time_ns(),
-                                      self._assembly_events)
+                                      event_topic)
         return response
 
     # --- life cycle -------------------------------------------------------------------------
