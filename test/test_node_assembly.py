@@ -2,13 +2,15 @@
 
 import json
 import signal
+import subprocess
 
 from mcap.reader import make_reader
 import numpy as np
 import pytest
 from randvib_interfaces.srv import EvaluateAssembly
 from rclpy.serialization import deserialize_message, serialize_message
-from ros_support import Client, Process, node_command, ros_context
+from ros_support import Client, Process, child_env, node_command, ros_context
+from terminal import randvib_command
 
 from randvib_ros.commands.main import main as randvib
 from randvib_ros.core.analysis import evaluate_assembly
@@ -42,10 +44,15 @@ def served(tmp_path_factory):
             answers = [client.call_assembly(**fields) for fields in (TWO, REFUSED)]
             handle = client.send_goal(**SWEEP)
             sweep = client.wait(handle.get_result_async()).result
+            tool = subprocess.run(randvib_command(
+                'ros', 'call', '--target', '/asm/randvib', '--json', '--no-arrays',
+                '--excitation', 'x', '--component', 'node=8,fc=145,mu=0.01',
+                '--component', 'node=11,direction=y,fc=91.9,mass=0.7'),
+                capture_output=True, text=True, env=child_env(), timeout=60)
         finally:
             client.close()
     assert process.stop(signal.SIGINT) == 0, process.output()
-    return dict(log=log, answers=answers, sweep=sweep)
+    return dict(log=log, answers=answers, sweep=sweep, tool=tool)
 
 
 def test_service_gives_the_cores_numbers_component_by_component(served, truss, paper_psd):
@@ -64,6 +71,16 @@ def test_service_gives_the_cores_numbers_component_by_component(served, truss, p
     np.testing.assert_array_equal(answer.coupled_frequencies_hz,
                                   expected.coupled_frequencies_hz)
     assert list(answer.modes_used) == list(range(1, 25))
+
+
+def test_ros_call_with_components_calls_the_assembly_service(served):
+    tool = served['tool']
+    assert tool.returncode == 0, tool.stderr
+    data = json.loads(tool.stdout)
+    expected = served['answers'][0]                 # the same components, through rclpy
+    assert [c['sigma_g'] for c in data['components']] == [c.sigma_g
+                                                          for c in expected.components]
+    assert 'component_psd' not in data['components'][0] and 'frequency_hz' not in data
 
 
 def test_refusal_names_the_field_rule_and_value(served):
@@ -91,16 +108,17 @@ def test_the_log_holds_both_calls_and_decodes_with_its_own_schema(served):
         reader = make_reader(handle, decoder_factories=[decoder_factory()])
         events = [(schema.name, value) for schema, channel, _, value
                   in reader.iter_decoded_messages(topics=[EVENTS])]
-    assert [name for name, _ in events] == ['randvib_interfaces/srv/EvaluateAssembly_Event'] * 4
+    # Two calls through rclpy and one through `randvib ros call`.
+    assert [name for name, _ in events] == ['randvib_interfaces/srv/EvaluateAssembly_Event'] * 6
     responses = [value.response[0] for _, value in events if value.response]
-    assert [r.success for r in responses] == [True, False]
+    assert [r.success for r in responses] == [True, False, True]
     assert responses[0].components[0].sigma_g == served['answers'][0].components[0].sigma_g
 
 
 def test_verify_recomputes_the_assembly_calls_and_catches_a_change(served, tmp_path, capsys):
     assert randvib(['bag', 'verify', '--json', '--tolerance', '0', str(served['log'])]) == 0
     report = json.loads(capsys.readouterr().out)
-    assert report['requests'] == 2 and report['sweeps'] == 1 and report['largest'] == 0
+    assert report['requests'] == 3 and report['sweeps'] == 1 and report['largest'] == 0
     assert 'components.sigma_g' in report['evaluate']
     tampered = tmp_path / 'tampered.mcap'
     source = LogReader(served['log'])

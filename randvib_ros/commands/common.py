@@ -19,7 +19,9 @@ from randvib_ros.core.errors import (
     EXIT_INTERRUPTED,
     EXIT_TERMINATED,
     InputError,
+    require,
 )
+from randvib_ros.core.units import DIRECTIONS
 
 EXIT_STATUSES = {
     0: 'done',
@@ -31,6 +33,49 @@ EXIT_STATUSES = {
     EXIT_TERMINATED: 'stopped by SIGTERM',
 }
 """What the tools' exit statuses mean, unless a tool says otherwise (`tool_parser`)."""
+
+
+COMPONENT_FORM = "'node=N,direction=D,fc=F,mu=M' (or mass=M [kg] instead of mu=M [-])"
+"""How a --component reads."""
+
+
+def component_fields(text: str, direction: str, sized: bool = True) -> dict:
+    """
+    One --component as fields: node_id, direction, fc_hz [Hz], mu [-] or component_mass [kg].
+
+    `direction` applies where the text gives none. `sized` False (a swept component): fc=
+    and mu= or mass= may be left out (then only node_id and direction are given back).
+    """
+    fields = [item.partition('=') for item in text.split(',') if item.strip()]
+    keys = {key.strip().lower(): value.strip() for key, sign, value in fields if sign}
+    sizes = {'fc', 'mu', 'mass'} & set(keys)
+    require(len(keys) == len(fields) and set(keys) <= {'node', 'direction', 'fc', 'mu', 'mass'}
+            and 'node' in keys and (('fc' in keys and len(sizes) == 2) or not (sized or sizes)),
+            'component', f'be {COMPONENT_FORM}', text)
+    try:
+        node = int(keys['node'])
+    except ValueError:
+        raise InputError(f'component node must be a node id (an integer), got '
+                         f'{keys["node"]!r} in {text!r}') from None
+    direction = keys.get('direction', direction)
+    require(direction in DIRECTIONS, 'component direction',
+            f'be one of {", ".join(DIRECTIONS)}', direction)
+    out = {'node_id': node, 'direction': direction}
+    if sizes:
+        out['fc_hz'] = one_number(keys['fc'], 'component fc')
+        if 'mass' in keys:
+            out['component_mass'] = one_number(keys['mass'], 'component mass')
+        else:
+            out['mu'] = one_number(keys['mu'], 'component mu')
+    return out
+
+
+def one_number(text: str, field: str) -> float:
+    """The single number of an option."""
+    values = parse_float_list(text, field, log_range=False)
+    if values.size != 1:
+        raise InputError(f'{field} must be one number, got {text!r}')
+    return float(values[0])
 
 
 class Parser(argparse.ArgumentParser):

@@ -15,7 +15,13 @@ import warnings
 import numpy as np
 
 from randvib_ros import __version__
-from randvib_ros.commands.common import Parser, parse_float_list
+from randvib_ros.commands.common import (
+    COMPONENT_FORM,
+    Parser,
+    component_fields,
+    one_number,
+    parse_float_list,
+)
 from randvib_ros.commands.progress import QUIET_HELP, ProgressBar
 from randvib_ros.core.analysis import DEFAULT_DURATION_S, evaluate_assembly, evaluate_component
 from randvib_ros.core.damping import DEFAULT_DAMPING_RATIO, Damping
@@ -65,9 +71,6 @@ from randvib_ros.io.report import (
     tuning_text,
     tuning_to_dict,
 )
-
-COMPONENT_FORM = "'node=N,direction=D,fc=F,mu=M' (or mass=M [kg] instead of mu=M [-])"
-"""How a --component reads."""
 
 DEFAULT_ENVELOPE_MU = '1e-6,1e-5,1e-4,1e-3,3e-3,1e-2,3e-2,0.1'
 
@@ -340,8 +343,8 @@ def _placement(args, node_id=None, direction=None, excitation=None) -> Placement
 
 def _single_mass(args) -> dict:
     if args.mass:
-        return {'component_mass': _one(args.mass, 'mass')}
-    return {'mu': _one(args.mu, 'mu')}
+        return {'component_mass': one_number(args.mass, 'mass')}
+    return {'mu': one_number(args.mu, 'mu')}
 
 
 def _many_masses(args) -> dict:
@@ -522,26 +525,10 @@ def parse_component(text: str, args, sized: bool = True) -> tuple[PlacementSpec,
     `sized` False (a swept component): fc= and mu= or mass= may be left out, and the
     component is None.
     """
-    fields = [item.partition('=') for item in text.split(',') if item.strip()]
-    keys = {key.strip().lower(): value.strip() for key, sign, value in fields if sign}
-    sizes = {'fc', 'mu', 'mass'} & set(keys)
-    require(len(keys) == len(fields) and set(keys) <= {'node', 'direction', 'fc', 'mu', 'mass'}
-            and 'node' in keys and (('fc' in keys and len(sizes) == 2) or not (sized or sizes)),
-            'component', f'be {COMPONENT_FORM}', text)
-    try:
-        node = int(keys['node'])
-    except ValueError:
-        raise InputError(f'component node must be a node id (an integer), got '
-                         f'{keys["node"]!r} in {text!r}') from None
-    direction = keys.get('direction', args.direction)
-    require(direction in DIRECTIONS, 'component direction',
-            f'be one of {", ".join(DIRECTIONS)}', direction)
-    placement = _placement(args, node_id=node, direction=direction)
-    if not sizes:
-        return placement, None
-    mass = ({'component_mass': _one(keys['mass'], 'component mass')} if 'mass' in keys
-            else {'mu': _one(keys['mu'], 'component mu')})
-    return placement, ComponentSpec(fc_hz=_one(keys['fc'], 'component fc'), **mass)
+    fields = component_fields(text, args.direction, sized)
+    placement = _placement(args, node_id=fields.pop('node_id'),
+                           direction=fields.pop('direction'))
+    return placement, (ComponentSpec(**fields) if fields else None)
 
 
 def parse_spec_floor(text: str):
@@ -776,14 +763,6 @@ def _emit(args, data: dict, draw=None) -> bool:
     if args.json:
         print(json.dumps(data))
     return args.json
-
-
-def _one(text: str, field: str) -> float:
-    """The single number of an option."""
-    values = parse_float_list(text, field, log_range=False)
-    if values.size != 1:
-        raise InputError(f'{field} must be one number for evaluate, got {text!r}')
-    return float(values[0])
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None):

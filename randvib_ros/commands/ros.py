@@ -8,7 +8,7 @@ its runner (`ros_tools`, `ros_graph`, `launch`) when it runs.
 
 from __future__ import annotations
 
-from randvib_ros.commands.common import run_later, tool_parser
+from randvib_ros.commands.common import COMPONENT_FORM, run_later, tool_parser
 from randvib_ros.commands.progress import QUIET_HELP
 from randvib_ros.core.errors import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_TERMINATED
 from randvib_ros.core.methods import method_list
@@ -29,7 +29,7 @@ def _add_target(parser) -> None:
 
 
 def _add_request(parser, many: bool) -> None:
-    parser.add_argument('--node', type=int, required=True, help='node carrying the component')
+    parser.add_argument('--node', type=int, required=many, help='node carrying the component')
     parser.add_argument('--direction', default='x', choices=DIRECTIONS,
                         help='component direction (default x)')
     parser.add_argument('--excitation', default='',
@@ -47,14 +47,17 @@ def _add_request(parser, many: bool) -> None:
                                  'log-spaced')
         parser.add_argument('--mu', required=True, help="mass ratios [-]: 'a,b,c'")
     else:
-        parser.add_argument('--fc', type=float, required=True,
-                            help='hard-mounted frequency f_c [Hz]')
-        mass = parser.add_mutually_exclusive_group(required=True)
+        parser.add_argument('--fc', type=float, help='hard-mounted frequency f_c [Hz]')
+        mass = parser.add_mutually_exclusive_group()
         mass.add_argument('--mass', type=float, default=0.0, help='component mass [kg]')
         mass.add_argument('--mu', type=float, default=0.0,
                           help='mass ratio to the structure [-]')
         parser.add_argument('--no-arrays', action='store_true',
                             help='leave the frequency axis and PSD arrays out of the output')
+        parser.add_argument('--component', action='append', default=[], metavar='SPEC',
+                            help=f'one of several components, {COMPONENT_FORM}: repeated, '
+                                 'calls ~/evaluate_assembly instead, in place of --node, '
+                                 '--fc and --mass or --mu')
 
 
 def register(subparsers) -> None:
@@ -78,8 +81,10 @@ def register(subparsers) -> None:
         "mount's sigma with and without the component, the PSDs [g^2/Hz] on the frequency "
         'axis [Hz], the modes used and the coupled frequencies [Hz]. Damping, modes and '
         "method left out take the node's parameters. An unanswered request is sent again "
-        '(an evaluation is idempotent).',
-        ['randvib ros call --node 8 --direction x --fc 144.4 --mu 0.001 --no-arrays'],
+        '(an evaluation is idempotent). With --component options it calls '
+        '~/evaluate_assembly: several components at once, each beside its value alone.',
+        ['randvib ros call --node 8 --direction x --fc 144.4 --mu 0.001 --no-arrays',
+         'randvib ros call --component node=8,fc=145,mu=.01 --component node=7,fc=99,mu=.01'],
         {2: 'bad input, or a request the node refused: its reason on stderr, nothing on '
             'stdout'})
     _add_target(call)

@@ -13,16 +13,17 @@ import json
 import sys
 
 from randvib_interfaces.action import Sweep
-from randvib_interfaces.srv import EvaluateComponent
+from randvib_interfaces.srv import EvaluateAssembly, EvaluateComponent
 import yaml
 
-from randvib_ros.commands.common import parse_float_list
+from randvib_ros.commands.common import component_fields, parse_float_list
 from randvib_ros.commands.progress import ProgressBar
 from randvib_ros.core.errors import (
     EXIT_BAD_INPUT,
     EXIT_FAILED,
     EXIT_INTERRUPTED,
     EXIT_TERMINATED,
+    require,
 )
 from randvib_ros.messages.convert import float_array, grid_from_sweep_result, message_to_dict
 from randvib_ros.node.client import (
@@ -60,14 +61,32 @@ def interrupted_status(exc: KeyboardInterrupt) -> int:
 
 def run_call(args) -> int:
     """`randvib ros call`: print the response; only the reason (exit 2) if it was refused."""
-    request = EvaluateComponent.Request(
-        component_mass=args.mass, mass_ratio=args.mu, hard_mounted_frequency=args.fc,
-        node_id=args.node, direction=args.direction, excitation_direction=args.excitation,
-        damping_ratio=args.damping, modes=args.modes, method=args.method)
+    shared = dict(excitation_direction=args.excitation, damping_ratio=args.damping,
+                  modes=args.modes, method=args.method)
+    if args.component:
+        for field in ('node', 'fc', 'mass', 'mu'):
+            require(not getattr(args, field), field,
+                    'not be given with --component (each component gives its own)',
+                    getattr(args, field))
+        components = [component_fields(text, args.direction) for text in args.component]
+        request = EvaluateAssembly.Request(
+            node_id=[c['node_id'] for c in components],
+            direction=[c['direction'] for c in components],
+            hard_mounted_frequency=[c['fc_hz'] for c in components],
+            component_mass=[c.get('component_mass', 0.0) for c in components],
+            mass_ratio=[c.get('mu', 0.0) for c in components], **shared)
+    else:
+        for field in ('node', 'fc'):
+            require(getattr(args, field) is not None, field,
+                    'be given (or components by --component)', None)
+        request = EvaluateComponent.Request(
+            component_mass=args.mass, mass_ratio=args.mu, hard_mounted_frequency=args.fc,
+            node_id=args.node, direction=args.direction, **shared)
     try:
         with interruptible(), RandvibClient(args.target, timeout_s=args.timeout,
                                             kind='call') as client:
-            response = client.evaluate(request)
+            response = (client.evaluate_assembly(request) if args.component
+                        else client.evaluate(request))
     except ClientError as exc:
         return ros_failure(exc)
     except KeyboardInterrupt as exc:
@@ -77,8 +96,9 @@ def run_call(args) -> int:
         return EXIT_BAD_INPUT
     data = message_to_dict(response)
     if args.no_arrays:
-        for field in ARRAY_FIELDS:
-            data.pop(field)
+        for fields in [data, *data.get('components', [])]:
+            for field in ARRAY_FIELDS:
+                fields.pop(field, None)
     print(dump(data, args.json))
     return 0
 
