@@ -139,3 +139,15 @@ def test_verify_recomputes_the_assembly_calls_and_catches_a_change(served, tmp_p
     drift = report['evaluate']['components.alone_sigma_g']
     assert drift['largest'] == pytest.approx(0.001 / 1.001, rel=1e-6)
     assert drift['where'].startswith('EvaluateAssembly request 1')
+
+
+def test_the_log_decodes_in_foxglove(served):
+    from foxglove_support import foxglove_log
+
+    topics = foxglove_log(served['log'])          # every value as rclpy deserialises it
+    events = topics[EVENTS]
+    assert len(events) == 6
+    responses = [e['value']['response'][0] for e in events if e['value']['response']]
+    assert [len(r['components']) for r in responses] == [2, 0, 2]
+    sweep, = topics['/asm/randvib/sweep_results']
+    assert list(sweep['value']['companion_node_id']) == [7]
