@@ -11,7 +11,9 @@ trip and the ratios. The response carries the default arrays (48 points per octa
 PSD band: 432 points for the 'paper' PSD, three float64 arrays). The same evaluations
 computed in this process by `evaluate_component` give the share of the round trip that is
 computation, back to back and after `IDLE_S` of idle time each (as a request finds the CPU
-in a node); the node times its own evaluate callbacks (wall and thread CPU).
+in a node); the node times its own evaluate callbacks (wall and thread CPU). An
+EvaluateAssembly of five components (`ASSEMBLY_REQUEST`) is timed the same way, against
+Trigger and against one evaluate.
 
 Throughput: 1, 4 and 16 client processes, each with its own rclpy context, call the
 service back to back for a fixed time after a common start; evaluations per second as a
@@ -35,10 +37,13 @@ import subprocess
 import sys
 import time
 
-from specs import specs
-
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SERVICE = '/randvib/evaluate_component'
+ASSEMBLY = '/randvib/evaluate_assembly'
+ASSEMBLY_REQUEST = dict(node_id=[8, 7, 11, 5, 12], direction=['x'] * 5,
+                        hard_mounted_frequency=[145.0, 100.0, 300.0, 60.0, 200.0],
+                        mass_ratio=[0.01] * 5)
+"""Five components (the assembly budget's), as bench_assembly places them."""
 TRIGGER = '/bench/trigger'
 CANNED = '/bench/evaluate_canned'
 PLAIN_TRIGGER = '/bench_plain/trigger'
@@ -148,7 +153,7 @@ class Caller:
     """A client context with the evaluate and Trigger clients."""
 
     def __init__(self, name: str):
-        from randvib_interfaces.srv import EvaluateComponent
+        from randvib_interfaces.srv import EvaluateAssembly, EvaluateComponent
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
@@ -166,13 +171,15 @@ class Caller:
         qos = client_qos()
         self.evaluate = self.node.create_client(EvaluateComponent, SERVICE, qos_profile=qos)
         self.canned = self.node.create_client(EvaluateComponent, CANNED, qos_profile=qos)
+        self.assembly = self.node.create_client(EvaluateAssembly, ASSEMBLY, qos_profile=qos)
+        self.assembly_request = EvaluateAssembly.Request(**ASSEMBLY_REQUEST)
         self.trigger = self.node.create_client(Trigger, TRIGGER, qos_profile=qos)
         self.plain_trigger = self.node.create_client(Trigger, PLAIN_TRIGGER, qos_profile=qos)
         self.request_type, self.trigger_request = EvaluateComponent.Request, Trigger.Request()
 
     def wait(self, timeout_s: float = 60.0, all_services: bool = True) -> None:
         """Until the services are discovered (only the evaluate service, unless all)."""
-        clients = (self.evaluate, self.canned, self.trigger, self.plain_trigger)
+        clients = (self.evaluate, self.canned, self.trigger, self.plain_trigger, self.assembly)
         for client in clients if all_services else clients[:1]:
             if not client.wait_for_service(timeout_sec=timeout_s):
                 raise SystemExit(f'bench: {client.srv_name} not available')
@@ -226,6 +233,7 @@ def latency(caller: Caller, requests: int) -> dict:
         'trigger': lambda fc: caller.call(caller.trigger, caller.trigger_request),
         'canned': lambda fc: caller.call(caller.canned, canned_request),
         'evaluate': caller.evaluate_once,
+        'assembly': lambda fc: caller.call(caller.assembly, caller.assembly_request),
     }
     samples = {name: [] for name in calls}
     for k in range(50):                                    # warm-up
@@ -241,8 +249,7 @@ def latency(caller: Caller, requests: int) -> dict:
     for name, times in samples.items():
         out[f'{name}_p50_ms'] = 1e3 * percentile(times, 50)
         out[f'{name}_p99_ms'] = 1e3 * percentile(times, 99)
-    for name, base in (('evaluate', 'trigger'), ('evaluate', 'plain_trigger'),
-                       ('canned', 'trigger'), ('trigger', 'plain_trigger')):
+    for name, base, _ in RATIOS:
         for q in ('p50', 'p99'):
             out[f'{name}_over_{base}_{q}'] = out[f'{name}_{q}_ms'] / out[f'{base}_{q}_ms']
     return out
@@ -253,7 +260,8 @@ def core_rate(requests: int) -> dict:
     import warnings
 
     from randvib_ros.core.analysis import evaluate_component
-    from randvib_ros.core.placement import PlacementCache
+    from randvib_ros.core.placement import PlacementCache, PlacementSpec
+    from randvib_ros.core.requests import ComponentSpec
     from randvib_ros.io.models import load_model
     from randvib_ros.io.psd_files import resolve_psd
     from randvib_ros.messages.convert import response_from_load
@@ -267,8 +275,9 @@ def core_rate(requests: int) -> dict:
             if k >= requests:
                 time.sleep(IDLE_S)                     # the CPU idles, as between requests
             start = time.perf_counter()
-            response_from_load(evaluate_component(model, psd, *specs(fc_hz=fc, **REQUEST),
-                                                  placements=placements))
+            response_from_load(evaluate_component(
+                model, psd, PlacementSpec(REQUEST['node_id'], REQUEST['direction']),
+                ComponentSpec(fc, mu=REQUEST['mass_ratio']), placements=placements))
             (times if k < requests else after_idle).append(time.perf_counter() - start)
     return {'core_p50_ms': 1e3 * percentile(times, 50),
             'core_after_idle_p50_ms': 1e3 * percentile(after_idle, 50),
@@ -310,6 +319,15 @@ def machine() -> dict:
             'load_average': os.getloadavg(), 'python': platform.python_version(),
             'rclpy': version('ros-rclpy'), 'rmw': 'rmw_fastrtps_cpp ' +
             version('ros-rmw-fastrtps-cpp'), 'system': platform.platform()}
+
+
+RATIOS = (('evaluate', 'trigger', "evaluate / Trigger on the node's executor"),
+          ('evaluate', 'plain_trigger', 'evaluate / plain Trigger'),
+          ('canned', 'trigger', "precomputed evaluate / Trigger on the node's executor"),
+          ('trigger', 'plain_trigger', "Trigger on the node's executor / plain Trigger"),
+          ('assembly', 'trigger', "5-component assembly / Trigger on the node's executor"),
+          ('assembly', 'evaluate', '5-component assembly / one evaluate'))
+"""The round-trip ratios reported: (name, baseline, label)."""
 
 
 def main() -> int:
@@ -377,15 +395,12 @@ def report(results: dict) -> None:
     rows = (('plain_trigger', 'Trigger, plain single-threaded node'),
             ('trigger', "Trigger, on the randvib node's executor"),
             ('canned', 'EvaluateComponent, precomputed response'),
-            ('evaluate', 'EvaluateComponent, computed'))
+            ('evaluate', 'EvaluateComponent, computed'),
+            ('assembly', 'EvaluateAssembly, 5 components, computed'))
     for key, label in rows:
         print(f'  {label:42s} p50 {lat[f"{key}_p50_ms"]:7.3f} ms   '
               f'p99 {lat[f"{key}_p99_ms"]:7.3f} ms')
-    for name, base, label in (
-            ('evaluate', 'trigger', "evaluate / Trigger on the node's executor"),
-            ('evaluate', 'plain_trigger', 'evaluate / plain Trigger'),
-            ('canned', 'trigger', "precomputed evaluate / Trigger on the node's executor"),
-            ('trigger', 'plain_trigger', "Trigger on the node's executor / plain Trigger")):
+    for name, base, label in RATIOS:
         print(f'  {label:55s} p50 {lat[f"{name}_over_{base}_p50"]:6.2f} x   '
               f'p99 {lat[f"{name}_over_{base}_p99"]:6.2f} x')
     print(f'  computation alone (evaluate_component + response, this process): p50 '
