@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import pty
 import select
+import signal
 import subprocess
 import sys
 import time
@@ -20,6 +21,10 @@ def randvib_command(*argv: str) -> list[str]:
     return [sys.executable, '-m', 'randvib_ros.commands', *argv]
 
 
+def _default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 class Terminal:
     """
     A process whose stderr is a terminal; its stdout goes to the file `stdout_path`.
@@ -33,8 +38,11 @@ class Terminal:
         tty.setraw(slave)
         self._stdout = open(stdout_path, 'wb')
         self.stdout_path = stdout_path
+        # Ctrl-C reaches a command in a terminal: SIGINT at its default, even when this test
+        # runs where it is ignored (a shell's background job).
         self.popen = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=self._stdout,
-                                      stderr=slave, cwd=ROOT, env={**child_env(), **(env or {})})
+                                      stderr=slave, cwd=ROOT, env={**child_env(), **(env or {})},
+                                      preexec_fn=_default_sigint)
         os.close(slave)
         self._master = master
         self._open = True
