@@ -10,7 +10,6 @@ import warnings
 import numpy as np
 
 from randvib_ros.core.assembly import MAX_ASSEMBLY_COMPONENTS, assembly_of
-from randvib_ros.core.coupled import bare_transfer
 from randvib_ros.core.damping import Damping
 from randvib_ros.core.errors import InputError, RandvibWarning, require, show
 from randvib_ros.core.estimates import expected_peak_factor, miles_rms
@@ -19,14 +18,14 @@ from randvib_ros.core.methods.protocol import CoupledResponse
 from randvib_ros.core.modal import ModalModel
 from randvib_ros.core.placement import (
     BareResponse,
-    Placement,
     PlacementCache,
     PlacementSpec,
+    bare_response,
     resolve_placement,
 )
 from randvib_ros.core.psd import PsdSpec
 from randvib_ros.core.requests import ComponentCase, ComponentSpec, check_grid, component_case
-from randvib_ros.core.spectral import response_psd, spectral_moment
+from randvib_ros.core.spectral import response_psd
 
 DEFAULT_DURATION_S = 120.0
 """Test duration for the expected largest peak [s] (a typical qualification run per axis)."""
@@ -192,8 +191,8 @@ def evaluate_assembly(model: ModalModel, psd: PsdSpec,
     for j, case in enumerate(cases):
         where, bare = resolved[j]
         if case.placement is not where:                    # 'auto' joined other modes in
-            bare = _bare_response(case.placement, psd, placements.freq_hz,
-                                  placements.input_psd)
+            bare = bare_response(case.placement, psd, placements.freq_hz,
+                                 placements.input_psd)
         coupled = CoupledResponse(float(response.mean_square[j]),
                                   float(response.mount_mean_square[j]),
                                   float(response.second_moment[j]),
@@ -205,14 +204,6 @@ def evaluate_assembly(model: ModalModel, psd: PsdSpec,
     for note in notes:
         warnings.warn(note, RandvibWarning, stacklevel=2)
     return AssemblyLoad(tuple(loads), alone, response.coupled_frequencies_hz, tuple(notes))
-
-
-def _bare_response(placement: Placement, psd: PsdSpec, grid: np.ndarray,
-                   input_psd: np.ndarray) -> BareResponse:
-    """The bare mount's response on the modes `placement` keeps (as `PlacementCache`)."""
-    bare = bare_transfer(*placement.structure, placement.damping)
-    return BareResponse(bare, float(spectral_moment(bare, psd).sum()),
-                        response_psd(bare, grid, input_psd))
 
 
 def resolve_case(model: ModalModel, psd: PsdSpec, placement: PlacementSpec,

@@ -166,6 +166,14 @@ class BareResponse:
         return float(self.transfer.power(freq_hz).sum()) * base_psd(freq_hz)
 
 
+def bare_response(placement: Placement, psd: PsdSpec, grid: np.ndarray,
+                  input_psd: np.ndarray) -> BareResponse:
+    """The bare mount's response at `placement` under `psd`, its PSD on `grid` [Hz]."""
+    bare = bare_transfer(*placement.structure, placement.damping)
+    return BareResponse(bare, float(spectral_moment(bare, psd).sum()),
+                        _read_only(response_psd(bare, grid, input_psd)))
+
+
 class PlacementCache:
     """
     Placements of one model under one PSD, each resolved once with its bare response.
@@ -200,10 +208,7 @@ class PlacementCache:
                 self._entries.move_to_end(key)
                 return entry
         placement = resolve_placement(self.model, self.psd, spec)
-        bare = bare_transfer(*placement.structure, placement.damping)
-        entry = (placement, BareResponse(bare, float(spectral_moment(bare, self.psd).sum()),
-                                     _read_only(response_psd(bare, self.freq_hz,
-                                                              self.input_psd))))
+        entry = (placement, bare_response(placement, self.psd, self.freq_hz, self.input_psd))
         if not keep:
             return entry
         with self._lock:
